@@ -1,0 +1,1 @@
+"""envs layer of pbdpomdp (see ARCHITECTURE.md)."""

@@ -1,0 +1,1 @@
+"""io layer of pbdpomdp (see ARCHITECTURE.md)."""

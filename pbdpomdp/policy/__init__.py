@@ -1,0 +1,1 @@
+"""policy layer of pbdpomdp (see ARCHITECTURE.md)."""
