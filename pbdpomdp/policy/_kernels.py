@@ -1,0 +1,248 @@
+"""Numba kernels of the Gaussian mixture's EM, each with a NumPy twin that a test compares with it.
+
+One EM iteration (Eq. 4.8.7-4.8.10) is fused into a single pass over the data: for every point
+``x_n`` (weight ``w_n``) and component ``k`` the kernel forms the shifted vector
+``d_nk = x_n - c_k`` with ``c_k`` the component's current mean, the Mahalanobis term
+``q_nk = || d_nk^T P_k ||^2`` with ``P_k`` the upper-triangular Cholesky factor of the precision
+(``Sigma_k^-1 = P_k P_k^T``), the log joint ``l_nk = log_const_k - q_nk / 2`` and, in log space,
+the responsibility ``r_nk = exp(l_nk - logsumexp_k l_nk)`` (Eq. 4.8.8). It accumulates
+
+    ll  = sum_n w_n logsumexp_k l_nk                           (weighted log-likelihood)
+    nk  = sum_n w_n r_nk                                        (Eq. 4.8.10 numerator)
+    s1  = sum_n w_n r_nk d_nk                                   (Eq. 4.8.7, shifted by c_k)
+    s2  = sum_n w_n r_nk d_nk d_nk^T   (upper triangle only)    (Eq. 4.8.9, shifted by c_k)
+
+Shifting by the current mean keeps the second moment free of the cancellation that
+``E[x x^T] - mu mu^T`` suffers from; the caller forms ``mu = c + s1/nk`` and
+``Sigma = s2/nk - (s1/nk)(s1/nk)^T``.
+
+The data are split into a number of row blocks that depends on ``N`` only (never on the thread
+count), and the blocks' partial sums are added in block order, so results are reproducible on any
+machine. Points with zero weight are skipped, so they contribute exactly nothing.
+
+Kernels are pure functions over contiguous float64 arrays; no objects, no RNG.
+"""
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = [
+    "block_count",
+    "em_accumulate",
+    "em_accumulate_numpy",
+    "weighted_log_prob",
+    "weighted_log_prob_numpy",
+]
+
+#: Rows per block at least; larger data get at most ``_MAX_BLOCKS`` blocks.
+_MIN_BLOCK_ROWS = 2048
+_MAX_BLOCKS = 256
+
+
+def block_count(n_samples: int) -> int:
+    """Number of row blocks for ``n_samples`` rows (a function of ``n_samples`` only)."""
+    return max(1, min(_MAX_BLOCKS, -(-n_samples // _MIN_BLOCK_ROWS)))
+
+
+@numba.njit(cache=True, nogil=True)
+def _log_joint_row(x, means_t, prec_chol_t, log_const, diff, y, out):
+    """Fill ``diff`` (d, K) with ``x - c_k`` and ``out`` (K,) with the log joint ``l_k``.
+
+    The component index is the innermost (contiguous) one, so every loop over ``k`` vectorises.
+    ``y`` (K,) is scratch space. Returns ``max_k l_k``.
+    """
+    n_features, n_components = means_t.shape
+    for i in range(n_features):
+        xi = x[i]
+        for k in range(n_components):
+            diff[i, k] = xi - means_t[i, k]
+    for k in range(n_components):
+        out[k] = 0.0
+    for j in range(n_features):
+        for k in range(n_components):
+            y[k] = 0.0
+        for i in range(j + 1):
+            for k in range(n_components):
+                y[k] += diff[i, k] * prec_chol_t[i, j, k]
+        for k in range(n_components):
+            out[k] += y[k] * y[k]
+    top = -np.inf
+    for k in range(n_components):
+        out[k] = log_const[k] - 0.5 * out[k]
+        if out[k] > top:
+            top = out[k]
+    return top
+
+
+@numba.njit(parallel=True, cache=True, nogil=True)
+def _em_accumulate_blocks(X, weights, means_t, prec_chol_t, log_const, n_blocks):
+    n_samples, n_features = X.shape
+    n_components = means_t.shape[1]
+    ll = np.zeros(n_blocks)
+    nk = np.zeros((n_blocks, n_components))
+    s1 = np.zeros((n_blocks, n_features, n_components))
+    s2 = np.zeros((n_blocks, n_features, n_features, n_components))
+    for b in numba.prange(n_blocks):
+        start = (b * n_samples) // n_blocks
+        stop = ((b + 1) * n_samples) // n_blocks
+        diff = np.empty((n_features, n_components))
+        y = np.empty(n_components)
+        resp = np.empty(n_components)
+        for n in range(start, stop):
+            w = weights[n]
+            if w == 0.0:
+                continue
+            top = _log_joint_row(X[n], means_t, prec_chol_t, log_const, diff, y, resp)
+            total = 0.0
+            for k in range(n_components):
+                resp[k] = np.exp(resp[k] - top)
+                total += resp[k]
+            ll[b] += w * (top + np.log(total))
+            scale = w / total
+            for k in range(n_components):
+                resp[k] *= scale
+                nk[b, k] += resp[k]
+            for i in range(n_features):
+                for k in range(n_components):
+                    y[k] = resp[k] * diff[i, k]
+                    s1[b, i, k] += y[k]
+                for j in range(i, n_features):
+                    for k in range(n_components):
+                        s2[b, i, j, k] += y[k] * diff[j, k]
+    return ll, nk, s1, s2
+
+
+def _component_last(means: np.ndarray, prec_chol: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(K, d) and (K, d, d) parameters re-laid out as (d, K) and (d, d, K), C-contiguous."""
+    return (
+        np.ascontiguousarray(np.asarray(means, dtype=np.float64).T),
+        np.ascontiguousarray(np.transpose(np.asarray(prec_chol, dtype=np.float64), (1, 2, 0))),
+    )
+
+
+def _symmetrise_upper(s2: np.ndarray) -> np.ndarray:
+    """Copy the upper triangle of each (d, d) block of ``s2`` (K, d, d) into its lower triangle."""
+    upper = np.triu(s2)
+    return upper + np.swapaxes(np.triu(s2, 1), -1, -2)
+
+
+def em_accumulate(
+    X: np.ndarray,
+    weights: np.ndarray,
+    means: np.ndarray,
+    prec_chol: np.ndarray,
+    log_const: np.ndarray,
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """One fused E-step + M-step accumulation (numba, parallel over row blocks).
+
+    Parameters
+    ----------
+    X : (N, d) float64, C-contiguous
+        Data.
+    weights : (N,) float64
+        Non-negative sample weights.
+    means : (K, d) float64
+        Current means ``c_k`` (the shift of the accumulated moments).
+    prec_chol : (K, d, d) float64
+        Upper-triangular precision Cholesky factors ``P_k``.
+    log_const : (K,) float64
+        ``log w_k + sum(log diag P_k) - d/2 log(2 pi)``.
+
+    Returns
+    -------
+    ll : float
+        ``sum_n w_n log p(x_n)``.
+    nk : (K,) float64
+    s1 : (K, d) float64
+    s2 : (K, d, d) float64, symmetric
+    """
+    means_t, prec_chol_t = _component_last(means, prec_chol)
+    ll, nk, s1, s2 = _em_accumulate_blocks(
+        np.ascontiguousarray(X, dtype=np.float64),
+        np.ascontiguousarray(weights, dtype=np.float64),
+        means_t,
+        prec_chol_t,
+        np.ascontiguousarray(log_const, dtype=np.float64),
+        block_count(X.shape[0]),
+    )
+    # Blocks are summed in a fixed order: reproducible whatever the thread count.
+    s2 = np.transpose(s2.sum(axis=0), (2, 0, 1))
+    return float(ll.sum()), nk.sum(axis=0), s1.sum(axis=0).T.copy(), _symmetrise_upper(s2)
+
+
+def _log_joint_numpy(X, means, prec_chol, log_const):
+    diff = X[:, None, :] - means[None, :, :]  # (n, K, d)
+    y = np.einsum("nki,kij->nkj", diff, prec_chol)
+    return diff, log_const[None, :] - 0.5 * np.einsum("nkj,nkj->nk", y, y)
+
+
+def _logsumexp_rows(values: np.ndarray) -> np.ndarray:
+    top = values.max(axis=1)
+    safe = np.where(np.isfinite(top), top, 0.0)
+    with np.errstate(under="ignore"):
+        out = safe + np.log(np.exp(values - safe[:, None]).sum(axis=1))
+    return np.where(np.isfinite(top), out, top)
+
+
+def em_accumulate_numpy(
+    X: np.ndarray,
+    weights: np.ndarray,
+    means: np.ndarray,
+    prec_chol: np.ndarray,
+    log_const: np.ndarray,
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """NumPy twin of :func:`em_accumulate` (same inputs, same outputs, vectorised by blocks)."""
+    n_components, n_features = means.shape
+    ll = 0.0
+    nk = np.zeros(n_components)
+    s1 = np.zeros((n_components, n_features))
+    s2 = np.zeros((n_components, n_features, n_features))
+    keep = weights != 0.0
+    X, weights = X[keep], weights[keep]
+    for start in range(0, X.shape[0], _MIN_BLOCK_ROWS):
+        xb, wb = X[start : start + _MIN_BLOCK_ROWS], weights[start : start + _MIN_BLOCK_ROWS]
+        diff, log_joint = _log_joint_numpy(xb, means, prec_chol, log_const)
+        norm = _logsumexp_rows(log_joint)
+        ll += float(wb @ norm)
+        resp = wb[:, None] * np.exp(log_joint - norm[:, None])
+        nk += resp.sum(axis=0)
+        s1 += np.einsum("nk,nki->ki", resp, diff)
+        s2 += np.einsum("nk,nki,nkj->kij", resp, diff, diff)
+    return ll, nk, s1, s2
+
+
+@numba.njit(parallel=True, cache=True, nogil=True)
+def _weighted_log_prob_rows(X, means_t, prec_chol_t, log_const, out):
+    n_samples = X.shape[0]
+    n_features, n_components = means_t.shape
+    n_blocks = min(n_samples, 64)
+    for b in numba.prange(n_blocks):
+        diff = np.empty((n_features, n_components))
+        y = np.empty(n_components)
+        for n in range((b * n_samples) // n_blocks, ((b + 1) * n_samples) // n_blocks):
+            _log_joint_row(X[n], means_t, prec_chol_t, log_const, diff, y, out[n])
+
+
+def weighted_log_prob(
+    X: np.ndarray, means: np.ndarray, prec_chol: np.ndarray, log_const: np.ndarray
+) -> np.ndarray:
+    """Log joint ``log w_k + log g(x_n; mu_k, Sigma_k)`` for every point and component, (N, K)."""
+    out = np.empty((X.shape[0], means.shape[0]))
+    if X.shape[0]:
+        means_t, prec_chol_t = _component_last(means, prec_chol)
+        _weighted_log_prob_rows(
+            np.ascontiguousarray(X, dtype=np.float64),
+            means_t,
+            prec_chol_t,
+            np.ascontiguousarray(log_const, dtype=np.float64),
+            out,
+        )
+    return out
+
+
+def weighted_log_prob_numpy(
+    X: np.ndarray, means: np.ndarray, prec_chol: np.ndarray, log_const: np.ndarray
+) -> np.ndarray:
+    """NumPy twin of :func:`weighted_log_prob`."""
+    return _log_joint_numpy(X, means, prec_chol, log_const)[1]
