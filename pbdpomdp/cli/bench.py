@@ -1,0 +1,31 @@
+"""`pbdpomdp bench pmf|filters`: speed and accuracy benchmarks, printed and written to JSON."""
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+from pathlib import Path
+
+#: benchmark name -> module in pbdpomdp.benchmarks exposing run(quick: bool) -> dict and format_table(dict) -> str
+BENCHMARKS = {"pmf": "pmf"}
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("bench", help="run a benchmark and print its figures")
+    parser.add_argument("name", choices=sorted(BENCHMARKS), help="which benchmark")
+    parser.add_argument("--quick", action="store_true", help="a small, fast run")
+    parser.add_argument("--json", type=Path, default=None, metavar="FILE", help="also write the figures as JSON")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    module = importlib.import_module(f"pbdpomdp.benchmarks.{BENCHMARKS[args.name]}")
+    figures = module.run(quick=args.quick, progress=True)
+    print(module.format_table(figures))
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        tmp = args.json.with_suffix(args.json.suffix + ".tmp")
+        tmp.write_text(json.dumps(figures, indent=2))
+        tmp.replace(args.json)  # atomic: never a half-written file
+        print(f"figures written to {args.json}")
+    return 0

@@ -1,0 +1,10 @@
+"""The pluggable Bayesian layer: filters over the plug position and their compressed beliefs (§4.3)."""
+from pbdpomdp.estimation.base import Belief, Filter, Grid
+from pbdpomdp.estimation.compress import compress, gaussian_entropy, histogram, hpd_mass, TWO_SIGMA_MASS
+from pbdpomdp.estimation.models import ContactLikelihood, GridLikelihood, MotionModel
+from pbdpomdp.estimation.pmf import ACTIVE_THRESHOLD, PointMassFilter
+
+__all__ = [
+    "ACTIVE_THRESHOLD", "Belief", "ContactLikelihood", "Filter", "Grid", "GridLikelihood", "MotionModel",
+    "PointMassFilter", "TWO_SIGMA_MASS", "compress", "gaussian_entropy", "histogram", "hpd_mass",
+]

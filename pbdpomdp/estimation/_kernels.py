@@ -1,0 +1,411 @@
+"""numba kernels of the point-mass filter, each with a plain NumPy twin that a test compares with it.
+
+Conventions (house rule 4): pure functions over C-contiguous float64/bool arrays and scalars, no
+objects, no RNG. A pdf is a (nx, ny, nz) array of cell masses; ``free`` marks the cells a plug centre
+may occupy. Work is limited to a half-open index box ``bbox = (i0, i1, j0, j1, k0, k1)``; the mass
+outside it is zero by the caller's invariant. A step ``(di, dj, dk)`` is a unit vector along one axis.
+
+Motion (§4.3, motion model p(x_t | x_{t−1}, ẋ_t)) is applied as
+* ``shift_blocked``: every cell's mass moves one cell along the step unless the target is solid or
+  outside the grid, in which case it stays (the plug is stopped by the surface, as in the simulator);
+* ``diffuse_blocked``: one 7-point diffusion pass (a fraction a to each of the six neighbours,
+  variance 2a cells² per axis); the part that would enter a solid or leave the grid stays in its
+  cell. Both conserve mass exactly.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = [
+    "expand_bbox", "blocked_neighbours", "zero_outside",
+    "shift_blocked", "shift_blocked_numpy",
+    "diffuse_blocked", "diffuse_blocked_numpy",
+    "multiply_total", "multiply_total_numpy",
+    "scale_crop", "scale_crop_numpy",
+    "moments", "moments_numpy",
+    "map_index", "map_index_numpy",
+    "mass_above", "mass_above_numpy",
+]
+
+DENORMAL_FLUSH = 1e-280  # masses below this are set to zero so that loops never run on denormals
+
+
+@njit(cache=True)
+def expand_bbox(bbox, shape, pad):
+    """The index box grown by ``pad`` cells on every side, clipped to the grid ``shape``."""
+    out = np.empty(6, dtype=np.int64)
+    for a in range(3):
+        out[2 * a] = max(bbox[2 * a] - pad, 0)
+        out[2 * a + 1] = min(bbox[2 * a + 1] + pad, shape[a])
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+@njit(cache=True)
+def shift_blocked(src, dst, free, blocked, di, dj, dk, bbox):
+    """Shift the mass of ``src`` by one cell along (di, dj, dk) into ``dst``, blocked by solids.
+
+    ``blocked[c]`` is 1 where the cell c + (di, dj, dk) is solid or off the grid (the mass of c stays).
+    ``dst`` is written over ``bbox`` grown by one cell; ``src`` must be zero on solid cells.
+    """
+    nx, ny, nz = src.shape
+    region = expand_bbox(bbox, np.array([nx, ny, nz]), 1)
+    for i in range(region[0], region[1]):
+        si = i - di
+        for j in range(region[2], region[3]):
+            sj = j - dj
+            for k in range(region[4], region[5]):
+                sk = k - dk
+                arriving = 0.0
+                if 0 <= si < nx and 0 <= sj < ny and 0 <= sk < nz:
+                    arriving = src[si, sj, sk] * free[i, j, k]
+                dst[i, j, k] = arriving + src[i, j, k] * blocked[i, j, k]
+
+
+def shift_blocked_numpy(src, dst, free, blocked, di, dj, dk, bbox):
+    """NumPy twin of :func:`shift_blocked` (a scatter of every cell's mass to its target)."""
+    shape = np.array(src.shape)
+    region = expand_bbox_numpy(bbox, shape, 1)
+    dst[region[0]:region[1], region[2]:region[3], region[4]:region[5]] = 0.0
+    inside = np.zeros(src.shape, dtype=bool)
+    inside[bbox[0]:bbox[1], bbox[2]:bbox[3], bbox[4]:bbox[5]] = True
+    index = np.argwhere(inside & (src != 0.0))
+    target = index + np.array([di, dj, dk])
+    valid = np.all((target >= 0) & (target < shape), axis=1)
+    valid[valid] = free[tuple(target[valid].T)]
+    mass = src[tuple(index.T)]
+    np.add.at(dst, tuple(target[valid].T), mass[valid])
+    np.add.at(dst, tuple(index[~valid].T), mass[~valid])
+
+
+def expand_bbox_numpy(bbox, shape, pad):
+    """NumPy twin of :func:`expand_bbox`."""
+    bbox = np.asarray(bbox, dtype=np.int64)
+    lo = np.maximum(bbox[0::2] - pad, 0)
+    hi = np.minimum(bbox[1::2] + pad, np.asarray(shape))
+    return np.stack([lo, hi], axis=1).ravel()
+
+
+def blocked_neighbours(free, di, dj, dk):
+    """(nx, ny, nz) uint8: 1 where the cell c + (di, dj, dk) is solid or off the grid (set-up, NumPy)."""
+    padded = np.zeros(tuple(n + 2 for n in free.shape), dtype=bool)
+    padded[1:-1, 1:-1, 1:-1] = free
+    nx, ny, nz = free.shape
+    target = padded[1 + di:1 + di + nx, 1 + dj:1 + dj + ny, 1 + dk:1 + dk + nz]
+    return np.ascontiguousarray(~target).astype(np.uint8)
+
+
+# ---------------------------------------------------------------------------------------------
+@njit(cache=True)
+def diffuse_blocked(src, dst, free, n_blocked, a, bbox):
+    """One 7-point diffusion pass: each cell sends a fraction ``a`` of its mass to each of its six
+    neighbours and keeps 1 − 6a (0 ≤ a ≤ 1/6), so the variance grows by 2a cells² per axis.
+
+    Mass that would enter a solid cell or leave the grid stays in its source cell: ``n_blocked[c]`` is
+    the number of c's six neighbours that are solid or off the grid. ``dst`` is written over ``bbox``
+    grown by one cell; ``src`` must be zero on solid cells.
+    """
+    nx, ny, nz = src.shape
+    region = expand_bbox(bbox, np.array([nx, ny, nz]), 1)
+    centre = 1.0 - 6.0 * a
+    for i in range(region[0], region[1]):
+        for j in range(region[2], region[3]):
+            for k in range(region[4], region[5]):
+                incoming = 0.0
+                if i > 0:
+                    incoming += src[i - 1, j, k]
+                if i < nx - 1:
+                    incoming += src[i + 1, j, k]
+                if j > 0:
+                    incoming += src[i, j - 1, k]
+                if j < ny - 1:
+                    incoming += src[i, j + 1, k]
+                if k > 0:
+                    incoming += src[i, j, k - 1]
+                if k < nz - 1:
+                    incoming += src[i, j, k + 1]
+                kept = centre + a * n_blocked[i, j, k]
+                dst[i, j, k] = src[i, j, k] * kept + a * incoming * free[i, j, k]
+
+
+def diffuse_blocked_numpy(src, dst, free, n_blocked, a, bbox):
+    """NumPy twin of :func:`diffuse_blocked` (a scatter of every cell's mass to itself and its neighbours)."""
+    shape = np.array(src.shape)
+    region = expand_bbox_numpy(bbox, shape, 1)
+    dst[region[0]:region[1], region[2]:region[3], region[4]:region[5]] = 0.0
+    inside = np.zeros(src.shape, dtype=bool)
+    inside[bbox[0]:bbox[1], bbox[2]:bbox[3], bbox[4]:bbox[5]] = True
+    index = np.argwhere(inside & (src != 0.0))
+    mass = src[tuple(index.T)]
+    stay = (1.0 - 6.0 * a) * mass
+    for step in np.concatenate([np.eye(3, dtype=int), -np.eye(3, dtype=int)]):
+        target = index + step
+        valid = np.all((target >= 0) & (target < shape), axis=1)
+        valid[valid] = free[tuple(target[valid].T)]
+        np.add.at(dst, tuple(target[valid].T), a * mass[valid])
+        stay = stay + np.where(valid, 0.0, a * mass)
+    np.add.at(dst, tuple(index.T), stay)
+
+
+@njit(cache=True)
+def zero_outside(array, outer, inner):
+    """Zero the cells of index box ``outer`` that are not in index box ``inner``."""
+    for i in range(outer[0], outer[1]):
+        for j in range(outer[2], outer[3]):
+            for k in range(outer[4], outer[5]):
+                if inner[0] <= i < inner[1] and inner[2] <= j < inner[3] and inner[4] <= k < inner[5]:
+                    continue
+                array[i, j, k] = 0.0
+
+
+# ---------------------------------------------------------------------------------------------
+@njit(cache=True)
+def multiply_total(pdf, likelihood, explain_level, bbox):
+    """Multiply ``pdf`` by ``likelihood`` in place over ``bbox``.
+
+    Returns (new total mass, prior mass of the cells whose likelihood exceeds ``explain_level``).
+    """
+    total = 0.0
+    explained = 0.0
+    for i in range(bbox[0], bbox[1]):
+        for j in range(bbox[2], bbox[3]):
+            for k in range(bbox[4], bbox[5]):
+                p = pdf[i, j, k]
+                lik = likelihood[i, j, k]
+                if lik > explain_level:
+                    explained += p
+                v = p * lik
+                pdf[i, j, k] = v
+                total += v
+    return total, explained
+
+
+def multiply_total_numpy(pdf, likelihood, explain_level, bbox):
+    """NumPy twin of :func:`multiply_total`."""
+    view = (slice(bbox[0], bbox[1]), slice(bbox[2], bbox[3]), slice(bbox[4], bbox[5]))
+    explained = float(pdf[view][likelihood[view] > explain_level].sum())
+    pdf[view] *= likelihood[view]
+    return float(pdf[view].sum()), explained
+
+
+# ---------------------------------------------------------------------------------------------
+@njit(cache=True)
+def scale_crop(pdf, scale, threshold, crop, bbox):
+    """Scale ``pdf`` over ``bbox`` by ``scale``; flush denormals; optionally crop the active region.
+
+    With ``crop``, the new index box is the bounding box of the cells holding at least ``threshold``
+    and every cell of ``bbox`` outside it is zeroed. Returns (new bbox (6,) int64, dropped mass).
+    """
+    lo = np.array([bbox[1], bbox[3], bbox[5]])
+    hi = np.array([bbox[0] - 1, bbox[2] - 1, bbox[4] - 1])
+    dropped = 0.0
+    for i in range(bbox[0], bbox[1]):
+        for j in range(bbox[2], bbox[3]):
+            for k in range(bbox[4], bbox[5]):
+                v = pdf[i, j, k] * scale
+                if v < DENORMAL_FLUSH:
+                    dropped += v
+                    v = 0.0
+                pdf[i, j, k] = v
+                if crop and v >= threshold:
+                    if i < lo[0]:
+                        lo[0] = i
+                    if i > hi[0]:
+                        hi[0] = i
+                    if j < lo[1]:
+                        lo[1] = j
+                    if j > hi[1]:
+                        hi[1] = j
+                    if k < lo[2]:
+                        lo[2] = k
+                    if k > hi[2]:
+                        hi[2] = k
+    out = np.empty(6, dtype=np.int64)
+    if not crop:
+        for a in range(6):
+            out[a] = bbox[a]
+        return out, dropped
+    if hi[0] < lo[0]:  # nothing above threshold: keep the box as it is
+        for a in range(6):
+            out[a] = bbox[a]
+        return out, dropped
+    for a in range(3):
+        out[2 * a] = lo[a]
+        out[2 * a + 1] = hi[a] + 1
+    for i in range(bbox[0], bbox[1]):
+        for j in range(bbox[2], bbox[3]):
+            for k in range(bbox[4], bbox[5]):
+                if out[0] <= i < out[1] and out[2] <= j < out[3] and out[4] <= k < out[5]:
+                    continue
+                dropped += pdf[i, j, k]
+                pdf[i, j, k] = 0.0
+    return out, dropped
+
+
+def scale_crop_numpy(pdf, scale, threshold, crop, bbox):
+    """NumPy twin of :func:`scale_crop`."""
+    view = (slice(bbox[0], bbox[1]), slice(bbox[2], bbox[3]), slice(bbox[4], bbox[5]))
+    block = pdf[view] * scale
+    small = block < DENORMAL_FLUSH
+    dropped = float(block[small].sum())
+    block[small] = 0.0
+    pdf[view] = block
+    bbox = np.asarray(bbox, dtype=np.int64)
+    if not crop:
+        return bbox.copy(), dropped
+    index = np.argwhere(block >= threshold)
+    if len(index) == 0:
+        return bbox.copy(), dropped
+    lo = index.min(axis=0) + bbox[0::2]
+    hi = index.max(axis=0) + 1 + bbox[0::2]
+    out = np.stack([lo, hi], axis=1).ravel().astype(np.int64)
+    keep = np.zeros(pdf.shape, dtype=bool)
+    keep[out[0]:out[1], out[2]:out[3], out[4]:out[5]] = True
+    outside = np.zeros(pdf.shape, dtype=bool)
+    outside[view] = True
+    outside &= ~keep
+    dropped += float(pdf[outside].sum())
+    pdf[outside] = 0.0
+    return out, dropped
+
+
+# ---------------------------------------------------------------------------------------------
+@njit(cache=True)
+def moments(pdf, bbox, lower, resolution, with_plogp):
+    """Mass-weighted moments of cell centres over ``bbox``.
+
+    Returns (total, mean (3,), covariance (3, 3) of the cell centres, sum of p log p (0 unless
+    ``with_plogp``), max mass), with the mean and covariance of the normalised masses (two passes).
+    """
+    total = 0.0
+    s = np.zeros(3)
+    plogp = 0.0
+    peak = 0.0
+    for i in range(bbox[0], bbox[1]):
+        x = lower[0] + (i + 0.5) * resolution
+        for j in range(bbox[2], bbox[3]):
+            y = lower[1] + (j + 0.5) * resolution
+            for k in range(bbox[4], bbox[5]):
+                p = pdf[i, j, k]
+                if p == 0.0:
+                    continue
+                z = lower[2] + (k + 0.5) * resolution
+                total += p
+                s[0] += p * x
+                s[1] += p * y
+                s[2] += p * z
+                if with_plogp:
+                    plogp += p * np.log(p)
+                if p > peak:
+                    peak = p
+    mean = s / total
+    cov = np.zeros((3, 3))
+    for i in range(bbox[0], bbox[1]):
+        dx = lower[0] + (i + 0.5) * resolution - mean[0]
+        for j in range(bbox[2], bbox[3]):
+            dy = lower[1] + (j + 0.5) * resolution - mean[1]
+            for k in range(bbox[4], bbox[5]):
+                p = pdf[i, j, k]
+                if p == 0.0:
+                    continue
+                dz = lower[2] + (k + 0.5) * resolution - mean[2]
+                cov[0, 0] += p * dx * dx
+                cov[0, 1] += p * dx * dy
+                cov[0, 2] += p * dx * dz
+                cov[1, 1] += p * dy * dy
+                cov[1, 2] += p * dy * dz
+                cov[2, 2] += p * dz * dz
+    cov /= total
+    cov[1, 0] = cov[0, 1]
+    cov[2, 0] = cov[0, 2]
+    cov[2, 1] = cov[1, 2]
+    return total, mean, cov, plogp, peak
+
+
+def moments_numpy(pdf, bbox, lower, resolution, with_plogp):
+    """NumPy twin of :func:`moments`."""
+    view = (slice(bbox[0], bbox[1]), slice(bbox[2], bbox[3]), slice(bbox[4], bbox[5]))
+    block = pdf[view]
+    axes = [lower[a] + (np.arange(bbox[2 * a], bbox[2 * a + 1]) + 0.5) * resolution for a in range(3)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    p = block.ravel()
+    total = p.sum()
+    mean = p @ grid / total
+    diff = grid - mean
+    cov = (diff * p[:, None]).T @ diff / total
+    positive = p[p > 0]
+    plogp = float(np.sum(positive * np.log(positive))) if with_plogp else 0.0
+    return float(total), mean, cov, plogp, float(p.max(initial=0.0))
+
+
+# ---------------------------------------------------------------------------------------------
+@njit(cache=True)
+def map_index(pdf, bbox, rtol):
+    """Index (3,) of the most likely cell, deterministic under ties.
+
+    The tied set is every cell with mass ≥ (1 − rtol) · max; the MAP is the tied cell nearest to the
+    tied set's centroid (in index space), the first in C order among equals. For a uniform box this is
+    its centre rather than a corner.
+    """
+    peak = 0.0
+    for i in range(bbox[0], bbox[1]):
+        for j in range(bbox[2], bbox[3]):
+            for k in range(bbox[4], bbox[5]):
+                if pdf[i, j, k] > peak:
+                    peak = pdf[i, j, k]
+    level = (1.0 - rtol) * peak
+    count = 0.0
+    c = np.zeros(3)
+    for i in range(bbox[0], bbox[1]):
+        for j in range(bbox[2], bbox[3]):
+            for k in range(bbox[4], bbox[5]):
+                if pdf[i, j, k] >= level:
+                    count += 1.0
+                    c[0] += i
+                    c[1] += j
+                    c[2] += k
+    c /= count
+    best = np.array([bbox[0], bbox[2], bbox[4]])
+    best_d = np.inf
+    for i in range(bbox[0], bbox[1]):
+        for j in range(bbox[2], bbox[3]):
+            for k in range(bbox[4], bbox[5]):
+                if pdf[i, j, k] >= level:
+                    d = (i - c[0]) ** 2 + (j - c[1]) ** 2 + (k - c[2]) ** 2
+                    if d < best_d:
+                        best_d = d
+                        best[0] = i
+                        best[1] = j
+                        best[2] = k
+    return best
+
+
+def map_index_numpy(pdf, bbox, rtol):
+    """NumPy twin of :func:`map_index`."""
+    view = (slice(bbox[0], bbox[1]), slice(bbox[2], bbox[3]), slice(bbox[4], bbox[5]))
+    block = pdf[view]
+    tied = np.argwhere(block >= (1.0 - rtol) * block.max())  # C order
+    centroid = tied.mean(axis=0)
+    d = np.sum((tied - centroid) ** 2, axis=1)
+    return tied[int(np.argmin(d))] + np.asarray(bbox)[0::2]
+
+
+# ---------------------------------------------------------------------------------------------
+@njit(cache=True)
+def mass_above(pdf, bbox, level):
+    """Total mass of the cells of ``bbox`` whose mass exceeds ``level`` (for highest-density regions)."""
+    total = 0.0
+    for i in range(bbox[0], bbox[1]):
+        for j in range(bbox[2], bbox[3]):
+            for k in range(bbox[4], bbox[5]):
+                if pdf[i, j, k] > level:
+                    total += pdf[i, j, k]
+    return total
+
+
+def mass_above_numpy(pdf, bbox, level):
+    """NumPy twin of :func:`mass_above`."""
+    view = (slice(bbox[0], bbox[1]), slice(bbox[2], bbox[3]), slice(bbox[4], bbox[5]))
+    block = pdf[view]
+    return float(block[block > level].sum())

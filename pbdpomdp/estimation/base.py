@@ -1,0 +1,209 @@
+"""The estimation layer's shared types: the :class:`Filter` protocol, the :class:`Belief` snapshot, the :class:`Grid`.
+
+A filter tracks the plug position x_t ∈ R³ (wall frame, metres) with the Bayesian recursion of §4.3,
+
+    p(x_t | y_{0:t}, ẋ_{0:t}) ∝ p(ỹ_t | x_t) ∫ p(x_t | x_{t−1}, ẋ_t) p(x_{t−1} | y_{0:t−1}, ẋ_{0:t−1}) dx_{t−1},
+
+and compresses the density to the belief vector b_t = [x̂_t^MAP, H_t] (§4.3, "Belief state").
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from pbdpomdp.world import Box
+
+__all__ = ["Belief", "Filter", "Grid", "check_velocity", "check_dt", "check_feature"]
+
+
+def _frozen_copy(array: np.ndarray, shape: tuple[int, ...], name: str) -> np.ndarray:
+    out = np.array(array, dtype=float)
+    if out.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {out.shape}")
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True)
+class Belief:
+    """An immutable snapshot of a filter's compressed belief.
+
+    Attributes
+    ----------
+    map_position : (3,) array
+        Most likely plug position x̂^MAP, metres, wall frame.
+    entropy : float
+        Differential entropy H of the position density, nats (negative when concentrated).
+    mean : (3,) array
+        Mean of the position density, metres.
+    covariance : (3, 3) array
+        Covariance of the position density, m².
+    """
+
+    map_position: np.ndarray
+    entropy: float
+    mean: np.ndarray
+    covariance: np.ndarray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "map_position", _frozen_copy(self.map_position, (3,), "map_position"))
+        object.__setattr__(self, "mean", _frozen_copy(self.mean, (3,), "mean"))
+        object.__setattr__(self, "covariance", _frozen_copy(self.covariance, (3, 3), "covariance"))
+        object.__setattr__(self, "entropy", float(self.entropy))
+
+    def as_vector(self) -> np.ndarray:
+        """The belief vector b = [x̂^MAP (3), H] of shape (4,) (a fresh array)."""
+        return np.append(self.map_position, self.entropy)
+
+    def mahalanobis(self, position: np.ndarray) -> float:
+        """Mahalanobis distance of ``position`` (3,) from the mean under the covariance."""
+        diff = np.asarray(position, dtype=float) - self.mean
+        return float(np.sqrt(diff @ np.linalg.solve(self.covariance, diff)))
+
+
+@runtime_checkable
+class Filter(Protocol):
+    """A recursive Bayes filter over the plug position (ARCHITECTURE.md, "Contracts")."""
+
+    def reset(self, prior: Box | np.ndarray, rng: np.random.Generator) -> None:
+        """Start from a uniform prior over a box, or from a pdf on the filter's grid."""
+
+    def predict(self, velocity: np.ndarray, dt: float) -> None:
+        """Motion update with the measured velocity (3,) in m/s over ``dt`` seconds."""
+
+    def update(self, feature: int) -> float:
+        """Measurement update with the contact feature code (0..31); returns the log evidence."""
+
+    def belief(self) -> Belief:
+        """The current compressed belief (a frozen snapshot)."""
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A regular grid of cubic cells over an axis-aligned box.
+
+    Parameters
+    ----------
+    lower, upper : (3,) arrays
+        Corners of the gridded box, metres. ``upper - lower`` must be a whole number of cells.
+    resolution : float
+        Cell edge length, metres.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    resolution: float
+    shape: tuple[int, int, int] = field(init=False)
+
+    def __post_init__(self) -> None:
+        lower = _frozen_copy(self.lower, (3,), "lower")
+        upper = _frozen_copy(self.upper, (3,), "upper")
+        resolution = float(self.resolution)
+        if not (np.isfinite(resolution) and resolution > 0):
+            raise ValueError(f"resolution must be positive and finite, got {self.resolution}")
+        if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))) or np.any(upper <= lower):
+            raise ValueError(f"grid box must be finite with upper > lower, got {lower} and {upper}")
+        counts = (upper - lower) / resolution
+        shape = np.rint(counts).astype(int)
+        if np.any(np.abs(counts - shape) > 1e-6):
+            raise ValueError(f"grid extent {upper - lower} is not a whole number of {resolution} m cells")
+        object.__setattr__(self, "lower", lower)
+        object.__setattr__(self, "upper", upper)
+        object.__setattr__(self, "resolution", resolution)
+        object.__setattr__(self, "shape", tuple(int(n) for n in shape))
+
+    @classmethod
+    def standard(cls, resolution: float = 0.01) -> "Grid":
+        """x ∈ [0, 0.55], y ∈ [−0.45, 0.45], z ∈ [−0.25, 0.25] at 1 cm: 55 × 90 × 50 = 247,500 cells."""
+        return cls(np.array([0.0, -0.45, -0.25]), np.array([0.55, 0.45, 0.25]), resolution)
+
+    @classmethod
+    def fine(cls) -> "Grid":
+        """The standard box at 5 mm: 110 × 180 × 100 = 1,980,000 cells."""
+        return cls.standard(0.005)
+
+    @property
+    def size(self) -> int:
+        """Number of cells."""
+        return int(np.prod(self.shape))
+
+    @property
+    def cell_volume(self) -> float:
+        """Volume of one cell, m³."""
+        return self.resolution**3
+
+    def axes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cell-centre coordinates along x, y and z: arrays of shapes (nx,), (ny,), (nz,)."""
+        return tuple(self.lower[a] + (np.arange(n) + 0.5) * self.resolution for a, n in enumerate(self.shape))
+
+    def centres(self) -> np.ndarray:
+        """All cell centres, shape (nx, ny, nz, 3), metres."""
+        return np.stack(np.meshgrid(*self.axes(), indexing="ij"), axis=-1)
+
+    def contains(self, positions: np.ndarray) -> np.ndarray:
+        """Whether positions (..., 3) lie inside the gridded box (closed)."""
+        positions = np.asarray(positions, dtype=float)
+        return np.all((positions >= self.lower) & (positions <= self.upper), axis=-1)
+
+    def index_of(self, positions: np.ndarray) -> np.ndarray:
+        """Integer cell indices (..., 3) of positions (..., 3); positions outside are clipped to the border."""
+        positions = np.asarray(positions, dtype=float)
+        index = np.floor((positions - self.lower) / self.resolution).astype(np.int64)
+        return np.clip(index, 0, np.array(self.shape) - 1)
+
+    def position_of(self, index: np.ndarray) -> np.ndarray:
+        """Cell-centre positions (..., 3) of integer indices (..., 3)."""
+        return self.lower + (np.asarray(index, dtype=float) + 0.5) * self.resolution
+
+    def box_slices(self, box: Box) -> tuple[slice, slice, slice]:
+        """Index slices of the cells whose centres lie in ``box``; ValueError if the box leaves the grid."""
+        if np.any(box.lower < self.lower - 1e-12) or np.any(box.upper > self.upper + 1e-12):
+            raise ValueError(
+                f"prior box {box.to_json()} is not inside the grid [{self.lower.tolist()}, {self.upper.tolist()}]"
+            )
+        first = np.ceil((box.lower - self.lower) / self.resolution - 0.5 - 1e-9).astype(int)
+        last = np.floor((box.upper - self.lower) / self.resolution - 0.5 + 1e-9).astype(int)
+        if np.any(last < first):
+            raise ValueError(f"prior box {box.to_json()} contains no cell centre of the grid")
+        return tuple(slice(int(f), int(l) + 1) for f, l in zip(first, last))
+
+    def to_json(self) -> dict:
+        return {"lower": self.lower.tolist(), "upper": self.upper.tolist(), "resolution": self.resolution}
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Grid) and self.to_json() == other.to_json()
+
+    def __hash__(self) -> int:
+        return hash(repr(self.to_json()))
+
+
+def check_velocity(velocity: np.ndarray) -> np.ndarray:
+    """Validated copy of a velocity (3,) in m/s; ValueError naming ``velocity`` otherwise."""
+    array = np.array(velocity, dtype=float)
+    if array.shape != (3,):
+        raise ValueError(f"velocity must have shape (3,), got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"velocity must be finite, got {array.tolist()}")
+    return array
+
+
+def check_dt(dt: float) -> float:
+    """Validated time step in seconds (finite, non-negative)."""
+    try:
+        value = float(dt)
+    except (TypeError, ValueError):
+        raise ValueError(f"dt must be a number of seconds, got {dt!r}") from None
+    if not np.isfinite(value) or value < 0:
+        raise ValueError(f"dt must be finite and non-negative, got {dt!r}")
+    return value
+
+
+def check_feature(feature: int) -> int:
+    """Validated contact feature code in 0..31."""
+    if isinstance(feature, (bool, np.bool_)) or not isinstance(feature, (int, np.integer)):
+        raise ValueError(f"feature must be an integer code in 0..31, got {feature!r}")
+    if not 0 <= int(feature) <= 31:
+        raise ValueError(f"feature must be in 0..31, got {feature}")
+    return int(feature)

@@ -1,0 +1,307 @@
+"""The point-mass filter (PMF): a grid Bayes filter over the plug position (§4.3, Bergman 1999).
+
+State: cell masses p_i on a :class:`~pbdpomdp.estimation.base.Grid` plus a sub-cell offset o (cells) of
+the whole density. Recursion, per measured velocity ẋ_t and feature ỹ_t:
+
+* predict — the displacement ẋ_t dt is added to o exactly; whenever o leaves [−½, ½) on an axis the
+  masses move one whole cell along it (a cell whose target is solid or off the grid keeps its mass:
+  the plug is stopped by the surface). So the shift is sub-cell and carried, not rounded away, and
+  moving never smears the density (no numerical diffusion). The motion noise N(0, q‖ẋ dt‖ I) of
+  :class:`~pbdpomdp.estimation.models.MotionModel` is accumulated and applied as 7-point diffusion
+  passes (variance 2a cells² per axis each, blocked by solids) once the pending variance reaches
+  ``noise_batch`` cells²; until then it is added to the belief's covariance, so beliefs never miss it.
+* update — p_i ← p_i L_i(ỹ) / Z with the cell likelihood L of
+  :class:`~pbdpomdp.estimation.models.GridLikelihood` (cached per feature code), evaluated on the
+  cells displaced by the offset (to a quarter of a cell); log Z is the returned evidence.
+  Successive readings at 100 Hz are far from independent: the same feature read again before the
+  plug has moved ``measurement_length`` (default half a cell) carries no new information and is
+  skipped (log evidence 0); a changed feature is always applied.
+  When no cell holding mass explains ỹ (their prior mass is below ``recover_threshold``), the filter
+  recovers: it widens the density by diffusion (``recovery_std``, doubling) until some mass explains
+  ỹ, else restarts from the cells that explain ỹ; each recovery is logged and counted.
+* optional active region — with ``active_threshold`` τ > 0 the work is limited to the bounding box of
+  the cells holding at least τ, and the mass outside it (every such cell holds less than τ) is dropped;
+  with τ = 1e-13 at most 2.5e-8 per update on the standard grid. The authors cropped their grid alike.
+"""
+from __future__ import annotations
+
+import logging
+from typing import Literal
+
+import numpy as np
+
+from pbdpomdp.estimation import _kernels as K
+from pbdpomdp.estimation.base import Belief, Grid, check_dt, check_feature, check_velocity
+from pbdpomdp.estimation.compress import ENTROPY_KINDS, compress, displaced, full_bbox, hpd_mass
+from pbdpomdp.estimation.models import ContactLikelihood, MotionModel
+from pbdpomdp.world import Box, World
+
+__all__ = ["PointMassFilter", "ACTIVE_THRESHOLD"]
+
+log = logging.getLogger(__name__)
+
+#: Default τ of the active-region variant ("pmf-active").
+ACTIVE_THRESHOLD = 1e-13
+_MAX_PASS_VARIANCE = 0.25  # cells² per diffusion pass (a = 1/8), inside the positivity bound a ≤ 1/6
+_STEPS = ((1, 0, 0), (0, 1, 0), (0, 0, 1))
+
+
+class PointMassFilter:
+    """Grid Bayes filter implementing the :class:`~pbdpomdp.estimation.base.Filter` protocol.
+
+    Parameters
+    ----------
+    world : World
+        Geometry for the measurement model and the solid cells.
+    grid : Grid, optional
+        Default :meth:`Grid.standard` (1 cm, 247,500 cells).
+    motion : MotionModel, optional
+        Motion noise (default q = 1e-4 m²/m).
+    band : float, optional
+        Contact band of the measurement model, metres (default: half the grid resolution, so the
+        layer of cells along a surface explains contact and no contact equally).
+    miss : float
+        Likelihood factor ε per disagreeing feature bit.
+    entropy : {"gaussian", "exact"}
+        Entropy of the compressed belief (see :mod:`pbdpomdp.estimation.compress`).
+    active_threshold : float
+        τ of the active region; 0 (default) processes the whole grid at every step.
+    noise_batch : float
+        Pending noise variance (cells²) at which it is applied to the grid; 0 applies it every step.
+    recover_threshold : float
+        Prior mass of the explaining cells below which a measurement counts as unexplained.
+    recovery_std : float
+        First diffusion standard deviation (metres) tried when recovering.
+    measurement_length : float, optional
+        Travel (metres) after which a repeated feature counts as a new measurement (default: half a
+        cell); 0 applies every measurement.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        grid: Grid | None = None,
+        *,
+        motion: MotionModel | None = None,
+        band: float | None = None,
+        miss: float = 1e-3,
+        entropy: Literal["gaussian", "exact"] = "gaussian",
+        active_threshold: float = 0.0,
+        noise_batch: float = 0.02,
+        recover_threshold: float = 1e-12,
+        recovery_std: float = 0.02,
+        measurement_length: float | None = None,
+    ) -> None:
+        if not isinstance(world, World):
+            raise ValueError(f"world must be a World, got {type(world).__name__}")
+        if entropy not in ENTROPY_KINDS:
+            raise ValueError(f"entropy must be one of {ENTROPY_KINDS}, got {entropy!r}")
+        for name, value in (("active_threshold", active_threshold), ("noise_batch", noise_batch),
+                            ("recover_threshold", recover_threshold)):
+            if not (np.isfinite(value) and 0.0 <= value < 1.0):
+                raise ValueError(f"{name} must be in [0, 1), got {value}")
+        if not (np.isfinite(recovery_std) and recovery_std > 0):
+            raise ValueError(f"recovery_std must be positive, got {recovery_std}")
+        if measurement_length is not None and not (np.isfinite(measurement_length) and measurement_length >= 0):
+            raise ValueError(f"measurement_length must be non-negative, got {measurement_length}")
+        self.world = world
+        self.grid = Grid.standard() if grid is None else grid
+        self.motion = MotionModel() if motion is None else motion
+        self.likelihood = ContactLikelihood(world, 0.5 * self.grid.resolution if band is None else band, miss)
+        self.measurement_length = 0.5 * self.grid.resolution if measurement_length is None else float(measurement_length)
+        self.entropy = entropy
+        self.active_threshold = float(active_threshold)
+        self.noise_batch = float(noise_batch)
+        self.recover_threshold = float(recover_threshold)
+        self.recovery_std = float(recovery_std)
+        self._pdf: np.ndarray | None = None
+        self._cached = None  # belief of the masses at zero offset, until they change
+
+    # -- protocol -----------------------------------------------------------------------------
+    def reset(self, prior: Box | np.ndarray, rng: np.random.Generator | None = None) -> None:
+        """Start from a uniform density over the free cells of a box, or from a pdf on the grid.
+
+        ``rng`` is accepted for the protocol; the PMF is deterministic.
+        """
+        if rng is not None and not isinstance(rng, np.random.Generator):
+            raise ValueError(f"rng must be a numpy Generator, got {type(rng).__name__}")
+        cells = self.likelihood.on_grid(self.grid)
+        pdf = np.zeros(self.grid.shape)
+        if isinstance(prior, Box):
+            view = self.grid.box_slices(prior)
+            pdf[view] = cells.free[view]
+            if pdf.sum() == 0:
+                raise ValueError(f"prior box {prior.to_json()} holds no free cell")
+        else:
+            array = np.asarray(prior, dtype=float)
+            if array.shape != self.grid.shape:
+                raise ValueError(f"prior pdf must have the grid's shape {self.grid.shape}, got {array.shape}")
+            if not np.all(np.isfinite(array)) or np.any(array < 0):
+                raise ValueError("prior pdf must be finite and non-negative")
+            pdf = array * cells.free
+            if pdf.sum() <= 0:
+                raise ValueError("prior pdf has no mass on free cells")
+        self.cells_ = cells
+        self._pdf = np.ascontiguousarray(pdf / pdf.sum())
+        self._buffer = np.zeros_like(self._pdf)
+        self._offset = np.zeros(3)  # cells
+        self._pending = 0.0  # cells², per axis
+        self.bbox_ = full_bbox(self.grid)
+        self.dropped_mass_ = 0.0
+        self._normalise(1.0)
+        self.recoveries_ = 0
+        self.log_evidence_ = 0.0
+        self._travel = np.inf  # distance since the last applied measurement: the first one applies
+        self._last_feature = -1
+
+    def predict(self, velocity: np.ndarray, dt: float) -> None:
+        """Motion update with measured velocity (3,) m/s over ``dt`` s."""
+        velocity = check_velocity(velocity)
+        dt = check_dt(dt)
+        self._require_reset()
+        displacement = velocity * dt
+        res = self.grid.resolution
+        self._offset += displacement / res
+        self._travel += float(np.linalg.norm(displacement))
+        self._pending += self.motion.variance(displacement) / res**2
+        for axis in range(3):
+            while self._offset[axis] >= 0.5:
+                self._shift(axis, +1)
+                self._offset[axis] -= 1.0
+            while self._offset[axis] < -0.5:
+                self._shift(axis, -1)
+                self._offset[axis] += 1.0
+        if self._pending > 0 and self._pending >= self.noise_batch:
+            self._diffuse(self._pending)
+            self._pending = 0.0
+
+    def update(self, feature: int) -> float:
+        """Measurement update with feature code ``feature``; returns log p(ỹ_t | ỹ_{0:t−1}, ẋ_{0:t})."""
+        feature = check_feature(feature)
+        self._require_reset()
+        if feature == self._last_feature and self._travel < self.measurement_length:
+            # The same reading from (almost) the same place is the same information: skip it.
+            self.log_evidence_ = 0.0
+            return 0.0
+        self._last_feature = feature
+        self._travel = 0.0
+        likelihood = self.cells_.for_feature(feature)
+        explain_level = self.likelihood.miss * (1 + 1e-9)
+        total, explained = K.multiply_total(self._pdf, likelihood, explain_level, self.bbox_)
+        if explained < self.recover_threshold:
+            total = self._recover(feature, likelihood, explain_level)
+            log_evidence = float(np.log(max(explained, self.likelihood.miss**5)))
+        else:
+            log_evidence = float(np.log(total))
+        self._normalise(total)
+        self.log_evidence_ = log_evidence
+        return log_evidence
+
+    def belief(self) -> Belief:
+        """Compressed belief [x̂^MAP, H] with mean and covariance (a frozen snapshot)."""
+        self._require_reset()
+        res = self.grid.resolution
+        if self._cached is None:  # the masses changed since the last belief
+            self._cached = compress(self._pdf, self.grid, bbox=self.bbox_, entropy=self.entropy)
+        return displaced(self._cached, self._offset * res, self._pending * res**2, self.entropy)
+
+    # -- inspection ---------------------------------------------------------------------------
+    @property
+    def pdf(self) -> np.ndarray:
+        """Cell masses (nx, ny, nz), summing to 1: a read-only copy (divide by cell volume for density)."""
+        self._require_reset()
+        out = self._pdf.copy()
+        out.setflags(write=False)
+        return out
+
+    @property
+    def offset(self) -> np.ndarray:
+        """Sub-cell displacement of the density relative to the grid, metres (3,)."""
+        self._require_reset()
+        return self._offset * self.grid.resolution
+
+    def density_at(self, position: np.ndarray) -> float:
+        """Posterior density (1/m³) at ``position`` (3,); 0 outside the grid."""
+        self._require_reset()
+        position = np.asarray(position, dtype=float) - self.offset
+        if not bool(self.grid.contains(position)):
+            return 0.0
+        return float(self._pdf[tuple(self.grid.index_of(position))]) / self.grid.cell_volume
+
+    def hpd_mass(self, position: np.ndarray) -> float:
+        """Mass of the cells more probable than ``position``'s; below 0.9545 means inside the 2σ region."""
+        self._require_reset()
+        return hpd_mass(self._pdf, self.grid, position, bbox=self.bbox_, offset=self.offset)
+
+    # -- internals ----------------------------------------------------------------------------
+    def _require_reset(self) -> None:
+        if self._pdf is None:
+            raise RuntimeError("call reset(prior, rng) before using the filter")
+
+    def _normalise(self, total: float) -> None:
+        """Scale the pdf to sum 1 and, with an active region, crop it (both buffers stay zero outside)."""
+        self._cached = None
+        crop = self.active_threshold > 0
+        old = self.bbox_
+        self.bbox_, dropped = K.scale_crop(self._pdf, 1.0 / total, self.active_threshold, crop, old)
+        if crop:
+            K.zero_outside(self._buffer, old, self.bbox_)
+        self.last_dropped_ = float(dropped)
+        self.dropped_mass_ += self.last_dropped_
+
+    def _grow(self, pad: int) -> None:
+        if self.active_threshold > 0:
+            self.bbox_ = K.expand_bbox(self.bbox_, np.array(self.grid.shape), pad)
+
+    def _shift(self, axis: int, sign: int) -> None:
+        di, dj, dk = (sign * s for s in _STEPS[axis])
+        blocked = self.cells_.blocked[axis, 1 if sign > 0 else 0]
+        K.shift_blocked(self._pdf, self._buffer, self.cells_.free, blocked, di, dj, dk, self.bbox_)
+        self._cached = None
+        self._pdf, self._buffer = self._buffer, self._pdf
+        self._grow(1)
+
+    def _diffuse(self, variance: float) -> None:
+        """Apply isotropic diffusion of ``variance`` cells² per axis as 3-tap passes."""
+        self._cached = None
+        passes = int(np.ceil(variance / _MAX_PASS_VARIANCE))
+        a = variance / (2.0 * passes)
+        for _ in range(passes):
+            K.diffuse_blocked(self._pdf, self._buffer, self.cells_.free, self.cells_.n_blocked, a, self.bbox_)
+            self._pdf, self._buffer = self._buffer, self._pdf
+            self._grow(1)
+
+    def _recover(self, feature: int, likelihood: np.ndarray, explain_level: float) -> float:
+        """Re-spread the prior until ``feature`` is explained; returns the new unnormalised total."""
+        self.recoveries_ += 1
+        # Undo the in-place multiplication (the likelihood is positive on every free cell).
+        view = tuple(slice(self.bbox_[2 * a], self.bbox_[2 * a + 1]) for a in range(3))
+        safe = np.where(likelihood[view] > 0, likelihood[view], 1.0)
+        self._pdf[view] /= safe
+        prior = self._pdf.copy()
+        prior_bbox = self.bbox_.copy()
+        res = self.grid.resolution
+        std = self.recovery_std
+        diagonal = float(np.linalg.norm(self.grid.upper - self.grid.lower))
+        while std <= diagonal:
+            self._diffuse((std / res) ** 2)
+            total, explained = K.multiply_total(self._pdf, likelihood, explain_level, self.bbox_)
+            if explained >= self.recover_threshold:
+                log.warning("feature %d unexplained by the belief: recovered by spreading it by %.3f m", feature, std)
+                return total
+            self._restore(prior, prior_bbox)
+            std *= 2.0
+        explains = self.cells_.explained(feature)
+        if explains.sum() > 0:
+            log.warning("feature %d unexplained by the belief: restarted from the cells that explain it", feature)
+            self._pdf[...] = explains * likelihood
+            self.bbox_ = full_bbox(self.grid)
+            return float(self._pdf.sum())
+        log.warning("feature %d is explained by no cell of the grid: measurement ignored", feature)
+        self._restore(prior, prior_bbox)
+        return float(self._pdf.sum())
+
+    def _restore(self, pdf: np.ndarray, bbox: np.ndarray) -> None:
+        self._pdf[...] = pdf
+        self._buffer[...] = 0.0
+        self.bbox_ = bbox.copy()

@@ -1,0 +1,384 @@
+"""Geometry of the haptic search task: wall, sockets A/B/C as boxes, the plug's tips, contact features.
+
+Frames and units (ARCHITECTURE.md): SI units; positions are in the *wall frame*, whose origin is on
+the wall's front surface at the wall centre, +x out of the wall toward the teacher, +y to the left as
+seen by the teacher, +z up. The socket sits at ``World.socket_position`` on the wall; with the default
+socket at the wall centre the wall frame is the thesis's socket frame (§4.3, Fig. 4.2).
+
+World model (Fig. 4.4, right): the plug is represented by its three pin tips and the wall and socket
+by axis-aligned boxes. The contact feature ỹ = h(φ) is a binary vector of five bits (§4.3): surface
+contact (pressing along −x) and edge contact felt toward +y, −y, +z, −z. Two queries produce it:
+
+* :meth:`World.contact_feature` — geometric: what the plug would feel with its centre at a position.
+  A tip touches the front (+x) face of a box when it lies over the face and at most ``band`` in front
+  of it; it feels an edge toward +y when a box's −y side face is at most ``band`` to its +y side and
+  the tip is level with the box (below its front face), and likewise for −y, +z, −z.
+* :func:`feature_from_wrench` — from a 6-axis reading φ = [F, τ] (the force the environment exerts on
+  the plug): contact when ‖F‖ ≥ 1 N; each direction bit when the clipped force component passes the
+  sigmoid s(f) = 1 / (1 + exp(−a (f − c))) with a = 8, c = 1 N, forces clipped to ±6 N. An obstacle
+  on the plug's +y side pushes it toward −y, so EDGE_POS_Y is set by −F_y, and so on.
+"""
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+__all__ = [
+    "Box",
+    "ContactFeature",
+    "World",
+    "PLUG_TIPS",
+    "HOLE_RADIUS",
+    "SOCKET_KINDS",
+    "feature_from_wrench",
+    "feature_probabilities",
+]
+
+#: Pin tips of the Type J plug relative to its centre, (3 tips, xyz) in metres (ARCHITECTURE.md).
+PLUG_TIPS = np.array([[0.0, 0.010, 0.0], [0.0, -0.010, 0.0], [0.0, 0.0, 0.005]])
+PLUG_TIPS.setflags(write=False)
+#: Radius of the socket's holes, metres; a tip within it (in y, z) of its hole centre is in the hole.
+HOLE_RADIUS = 0.0025
+SOCKET_KINDS = ("A", "B", "C")
+
+# Wrench thresholds of h(φ) (ARCHITECTURE.md, "contact from wrench").
+CONTACT_FORCE = 1.0  # N, ‖F‖ at which contact is declared
+SIGMOID_SLOPE = 8.0  # a, 1/N
+SIGMOID_CENTRE = 1.0  # c, N
+FORCE_CLIP = 6.0  # N
+
+_CHUNK = 400_000  # positions per vectorised block in contact_feature (bounds temporary memory)
+
+
+class ContactFeature(enum.IntFlag):
+    """The five bits of the contact feature ỹ (int codes 0..31)."""
+
+    NONE = 0
+    SURFACE = 1  # pressing along −x on a front face
+    EDGE_POS_Y = 2  # an obstacle touches the plug on its +y side
+    EDGE_NEG_Y = 4  # ... on its −y side
+    EDGE_POS_Z = 8  # ... on its +z side (above)
+    EDGE_NEG_Z = 16  # ... on its −z side (below)
+
+
+def _as_points(points: np.ndarray, name: str) -> tuple[np.ndarray, bool]:
+    """Validate positions of shape (3,) or (N, 3); return (N, 3) float64 and whether it was a single one."""
+    array = np.asarray(points, dtype=float)
+    single = array.ndim == 1
+    if single:
+        array = array[None, :]
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (3,) or (N, 3), got {np.shape(points)}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return array, single
+
+
+@dataclass(frozen=True)
+class Box:
+    """An axis-aligned solid box, ``lower`` and ``upper`` corners (3,) in metres."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def __post_init__(self) -> None:
+        lower = np.array(self.lower, dtype=float)
+        upper = np.array(self.upper, dtype=float)
+        if lower.shape != (3,) or upper.shape != (3,):
+            raise ValueError(f"Box corners must have shape (3,), got {lower.shape} and {upper.shape}")
+        if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))):
+            raise ValueError("Box corners must be finite")
+        if np.any(upper <= lower):
+            raise ValueError(f"Box upper {upper} must exceed lower {lower} on every axis")
+        lower.setflags(write=False)
+        upper.setflags(write=False)
+        object.__setattr__(self, "lower", lower)
+        object.__setattr__(self, "upper", upper)
+
+    @property
+    def size(self) -> np.ndarray:
+        """Edge lengths (3,), metres."""
+        return self.upper - self.lower
+
+    @property
+    def centre(self) -> np.ndarray:
+        """Centre (3,), metres."""
+        return 0.5 * (self.lower + self.upper)
+
+    def contains(self, points: np.ndarray) -> np.ndarray | bool:
+        """Whether points (3,) or (N, 3) lie in the closed box."""
+        array, single = _as_points(points, "points")
+        inside = np.all((array >= self.lower) & (array <= self.upper), axis=1)
+        return bool(inside[0]) if single else inside
+
+    def translated(self, offset: np.ndarray) -> "Box":
+        """The same box moved by ``offset`` (3,)."""
+        return Box(self.lower + offset, self.upper + offset)
+
+    def to_json(self) -> dict:
+        return {"lower": self.lower.tolist(), "upper": self.upper.tolist()}
+
+    def __eq__(self, other: object) -> bool:
+        return (
+            isinstance(other, Box)
+            and np.array_equal(self.lower, other.lower)
+            and np.array_equal(self.upper, other.upper)
+        )
+
+    def __hash__(self) -> int:
+        return hash((tuple(self.lower), tuple(self.upper)))
+
+
+def _centred_box(x0: float, x1: float, half_y: float, half_z: float, dy: float = 0.0, dz: float = 0.0) -> Box:
+    return Box([x0, dy - half_y, dz - half_z], [x1, dy + half_y, dz + half_z])
+
+
+def _square_frame(x0: float, x1: float, outer: float, inner: float) -> list[Box]:
+    """Four boxes forming a square frame (outer/inner half-widths) around the x axis."""
+    mid = 0.5 * (outer + inner)
+    half_t = 0.5 * (outer - inner)
+    return [
+        _centred_box(x0, x1, outer, half_t, dz=+mid),  # top bar
+        _centred_box(x0, x1, outer, half_t, dz=-mid),  # bottom bar
+        _centred_box(x0, x1, half_t, inner, dy=+mid),  # left bar (+y)
+        _centred_box(x0, x1, half_t, inner, dy=-mid),  # right bar (−y)
+    ]
+
+
+def socket_geometry(kind: str) -> tuple[list[Box], float]:
+    """Boxes of socket ``kind`` centred at the origin on the wall surface, and the x of its hole face.
+
+    Socket A: 0.085 m square face 0.01 m proud, with a raised ring around the holes (radius 0.0225 m,
+    approximated by a square frame 3 mm thick and 4 mm high). Socket B: 0.06 m square, 0.03 m proud,
+    with a funnel: a stepped square recess 0.01 m deep whose opening narrows from 0.044 m to 0.03 m
+    and guides the pins to the holes. Socket C: 0.08 m square flat raised face 0.05 m proud, nothing to
+    feel on it. The holes lie on the hole face (x returned), at the plug tips' (y, z) offsets.
+    """
+    if kind == "A":
+        boxes = [_centred_box(0.0, 0.010, 0.0425, 0.0425)]
+        boxes += _square_frame(0.010, 0.014, outer=0.0225, inner=0.0195)
+        return boxes, 0.010
+    if kind == "B":
+        boxes = [_centred_box(0.0, 0.020, 0.030, 0.030)]
+        boxes += _square_frame(0.020, 0.025, outer=0.030, inner=0.015)
+        boxes += _square_frame(0.025, 0.030, outer=0.030, inner=0.022)
+        return boxes, 0.020
+    if kind == "C":
+        return [_centred_box(0.0, 0.050, 0.040, 0.040)], 0.050
+    raise ValueError(f"socket must be one of {SOCKET_KINDS}, got {kind!r}")
+
+
+@dataclass(frozen=True)
+class World:
+    """The wall with one socket on it, in the wall frame.
+
+    Parameters
+    ----------
+    socket : {"A", "B", "C"}
+        Which socket is mounted.
+    socket_position : (3,) array
+        Socket centre on the wall surface (x must be 0), metres. Default: the wall centre.
+    wall : Box
+        The wall; default 0.8 m wide (y ∈ [−0.4, 0.4]), 0.4 m high, 0.02 m thick, front face at x = 0.
+    contact_distance : float
+        How close (m) a tip must be to a surface for :meth:`contact_feature` to report contact when no
+        ``band`` is given: the physical tolerance of "touching" (default 1 mm).
+    """
+
+    socket: Literal["A", "B", "C"] = "A"
+    socket_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    wall: Box = field(default_factory=lambda: Box([-0.02, -0.4, -0.2], [0.0, 0.4, 0.2]))
+    contact_distance: float = 0.001
+    socket_boxes: tuple[Box, ...] = field(init=False, repr=False)
+    socket_face_x: float = field(init=False, repr=False)
+    holes: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.socket not in SOCKET_KINDS:
+            raise ValueError(f"socket must be one of {SOCKET_KINDS}, got {self.socket!r}")
+        position = np.array(self.socket_position, dtype=float)
+        if position.shape != (3,) or not np.all(np.isfinite(position)):
+            raise ValueError(f"socket_position must be a finite (3,) array, got {self.socket_position!r}")
+        if position[0] != self.wall.upper[0]:
+            raise ValueError(f"socket_position x must be on the wall surface ({self.wall.upper[0]}), got {position[0]}")
+        if not (np.isfinite(self.contact_distance) and self.contact_distance > 0):
+            raise ValueError(f"contact_distance must be positive, got {self.contact_distance}")
+        boxes, face_x = socket_geometry(self.socket)
+        boxes = tuple(box.translated(position) for box in boxes)
+        footprint_lo = np.min([b.lower for b in boxes], axis=0)
+        footprint_hi = np.max([b.upper for b in boxes], axis=0)
+        if np.any(footprint_lo[1:] < self.wall.lower[1:]) or np.any(footprint_hi[1:] > self.wall.upper[1:]):
+            raise ValueError(f"socket at {position.tolist()} does not fit on the wall {self.wall.to_json()}")
+        holes = position + np.array([face_x, 0.0, 0.0]) + PLUG_TIPS
+        position.setflags(write=False)
+        holes.setflags(write=False)
+        object.__setattr__(self, "socket_position", position)
+        object.__setattr__(self, "socket_boxes", boxes)
+        object.__setattr__(self, "socket_face_x", float(position[0] + face_x))
+        object.__setattr__(self, "holes", holes)
+
+    # -- construction -------------------------------------------------------------------------
+    @classmethod
+    def default(cls, socket: str = "A") -> "World":
+        """The thesis's setup: socket ``socket`` at the centre of the 0.8 × 0.4 m wall."""
+        return cls(socket=socket)
+
+    def with_socket_at(self, y: float, z: float) -> "World":
+        """The same wall with the socket moved to (y, z) on it (metres, wall frame)."""
+        return World(
+            socket=self.socket,
+            socket_position=np.array([self.wall.upper[0], y, z]),
+            wall=self.wall,
+            contact_distance=self.contact_distance,
+        )
+
+    def with_socket(self, socket: str) -> "World":
+        """The same wall and socket position with another socket kind."""
+        return World(socket=socket, socket_position=self.socket_position, wall=self.wall,
+                     contact_distance=self.contact_distance)
+
+    @property
+    def solids(self) -> tuple[Box, ...]:
+        """Every solid body: the wall, then the socket's boxes."""
+        return (self.wall,) + self.socket_boxes
+
+    def to_json(self) -> dict:
+        """JSON-able description (for study configs and dataset metadata)."""
+        return {
+            "socket": self.socket,
+            "socket_position": self.socket_position.tolist(),
+            "wall": self.wall.to_json(),
+            "contact_distance": self.contact_distance,
+        }
+
+    @classmethod
+    def from_json(cls, data: dict) -> "World":
+        """Inverse of :meth:`to_json`."""
+        return cls(
+            socket=data["socket"],
+            socket_position=np.asarray(data["socket_position"], dtype=float),
+            wall=Box(data["wall"]["lower"], data["wall"]["upper"]),
+            contact_distance=float(data["contact_distance"]),
+        )
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, World) and self.to_json() == other.to_json()
+
+    def __hash__(self) -> int:
+        return hash(repr(self.to_json()))
+
+    # -- queries ------------------------------------------------------------------------------
+    def tips(self, positions: np.ndarray) -> np.ndarray:
+        """Tip positions (N, 3 tips, 3) of plugs centred at ``positions`` (N, 3)."""
+        array, _ = _as_points(positions, "positions")
+        return array[:, None, :] + PLUG_TIPS[None, :, :]
+
+    def is_free(self, positions: np.ndarray) -> np.ndarray | bool:
+        """Whether no tip of a plug centred at ``positions`` is strictly inside a solid."""
+        array, single = _as_points(positions, "positions")
+        free = np.ones(len(array), dtype=bool)
+        for start in range(0, len(array), _CHUNK):
+            tips = array[start:start + _CHUNK, None, :] + PLUG_TIPS[None]
+            blocked = np.zeros(tips.shape[:2], dtype=bool)
+            for box in self.solids:
+                blocked |= np.all((tips > box.lower) & (tips < box.upper), axis=2)
+            free[start:start + _CHUNK] = ~blocked.any(axis=1)
+        return bool(free[0]) if single else free
+
+    def contact_feature(self, positions: np.ndarray, band: float | None = None) -> np.ndarray | int:
+        """The feature code (0..31) a plug centred at ``positions`` would feel.
+
+        Parameters
+        ----------
+        positions : (3,) or (N, 3) array
+            Plug centres, metres, wall frame.
+        band : float, optional
+            Contact tolerance in metres (default ``contact_distance``); estimators pass their grid
+            resolution so that a one-cell layer along every surface explains a contact.
+
+        Returns
+        -------
+        int or (N,) int64 array
+        """
+        return self._feature(positions, self.solids, band)
+
+    def socket_contact(self, positions: np.ndarray, band: float | None = None) -> np.ndarray | bool:
+        """Whether the plug touches the socket (its edges or its face): the end of the search phase."""
+        feature = self._feature(positions, self.socket_boxes, band)
+        return feature != 0 if np.ndim(feature) else bool(feature)
+
+    def is_connected(self, position: np.ndarray, depth_tolerance: float | None = None) -> bool:
+        """Whether every tip is within ``HOLE_RADIUS`` of its hole (in y, z) at the hole face."""
+        array, _ = _as_points(position, "position")
+        tolerance = self.contact_distance if depth_tolerance is None else depth_tolerance
+        tips = array[0] + PLUG_TIPS
+        lateral = np.linalg.norm(tips[:, 1:] - self.holes[:, 1:], axis=1)
+        at_face = abs(array[0, 0] - self.socket_face_x) <= tolerance
+        return bool(at_face and np.all(lateral <= HOLE_RADIUS))
+
+    def _feature(self, positions: np.ndarray, boxes: tuple[Box, ...], band: float | None) -> np.ndarray | int:
+        array, single = _as_points(positions, "positions")
+        band = self.contact_distance if band is None else float(band)
+        if not (np.isfinite(band) and band > 0):
+            raise ValueError(f"band must be positive, got {band}")
+        codes = np.zeros(len(array), dtype=np.int64)
+        for start in range(0, len(array), _CHUNK):
+            tips = array[start:start + _CHUNK, None, :] + PLUG_TIPS[None]
+            x, y, z = tips[..., 0], tips[..., 1], tips[..., 2]
+            bits = np.zeros(tips.shape[:2], dtype=np.int64)
+            for box in boxes:
+                (lx, ly, lz), (ux, uy, uz) = box.lower, box.upper
+                over_y = (y >= ly) & (y <= uy)
+                over_z = (z >= lz) & (z <= uz)
+                level_x = (x >= lx) & (x < ux)
+                gap = x - ux
+                bits |= np.where(over_y & over_z & (gap >= 0) & (gap <= band), ContactFeature.SURFACE, 0)
+                side = level_x & over_z
+                gap = ly - y
+                bits |= np.where(side & (gap >= 0) & (gap <= band), ContactFeature.EDGE_POS_Y, 0)
+                gap = y - uy
+                bits |= np.where(side & (gap >= 0) & (gap <= band), ContactFeature.EDGE_NEG_Y, 0)
+                side = level_x & over_y
+                gap = lz - z
+                bits |= np.where(side & (gap >= 0) & (gap <= band), ContactFeature.EDGE_POS_Z, 0)
+                gap = z - uz
+                bits |= np.where(side & (gap >= 0) & (gap <= band), ContactFeature.EDGE_NEG_Z, 0)
+            codes[start:start + _CHUNK] = np.bitwise_or.reduce(bits, axis=1)
+        return int(codes[0]) if single else codes
+
+
+def _as_wrenches(wrench: np.ndarray) -> tuple[np.ndarray, bool]:
+    array = np.asarray(wrench, dtype=float)
+    single = array.ndim == 1
+    if single:
+        array = array[None, :]
+    if array.ndim != 2 or array.shape[1] != 6:
+        raise ValueError(f"wrench must have shape (6,) or (N, 6), got {np.shape(wrench)}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError("wrench contains NaN or inf")
+    return array, single
+
+
+def feature_probabilities(wrench: np.ndarray) -> np.ndarray:
+    """Soft feature bits s (N, 5) or (5,) in [0, 1] from wrenches φ (N, 6) or (6,), N and N m.
+
+    Bit order as :class:`ContactFeature`: surface (+F_x), edge +y (−F_y), edge −y (+F_y),
+    edge +z (−F_z), edge −z (+F_z); each s = sigmoid(a (clip(f, ±6 N) − c)), zero without contact.
+    """
+    array, single = _as_wrenches(wrench)
+    force = np.clip(array[:, :3], -FORCE_CLIP, FORCE_CLIP)
+    directed = np.stack([force[:, 0], -force[:, 1], force[:, 1], -force[:, 2], force[:, 2]], axis=1)
+    soft = 1.0 / (1.0 + np.exp(-SIGMOID_SLOPE * (directed - SIGMOID_CENTRE)))
+    in_contact = np.linalg.norm(array[:, :3], axis=1) >= CONTACT_FORCE
+    soft *= in_contact[:, None]
+    return soft[0] if single else soft
+
+
+def feature_from_wrench(wrench: np.ndarray) -> np.ndarray | int:
+    """The feature code h(φ) (0..31) of wrench readings φ (6,) or (N, 6): soft bits above 0.5."""
+    bits = feature_probabilities(wrench) > 0.5
+    codes = (bits * (1 << np.arange(5))).sum(axis=-1).astype(np.int64)
+    return int(codes) if np.ndim(codes) == 0 else codes

@@ -1,0 +1,117 @@
+"""Every numba kernel agrees with its NumPy twin to 1e-10 on random grids, masses and boxes."""
+import numpy as np
+from hypothesis import given, settings, strategies as st
+
+from pbdpomdp.estimation import _kernels as K
+
+
+@st.composite
+def grids(draw):
+    shape = tuple(draw(st.integers(2, 7)) for _ in range(3))
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    free = rng.random(shape) > 0.25
+    pdf = rng.random(shape) * free
+    pdf[rng.random(shape) < 0.2] = 0.0
+    lo = [int(rng.integers(0, n)) for n in shape]
+    hi = [int(rng.integers(l + 1, n + 1)) for l, n in zip(lo, shape)]
+    bbox = np.array([lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]], dtype=np.int64)
+    inside = np.zeros(shape, dtype=bool)
+    inside[bbox[0]:bbox[1], bbox[2]:bbox[3], bbox[4]:bbox[5]] = True
+    pdf = np.ascontiguousarray(pdf * inside)  # the caller's invariant: no mass outside bbox
+    return pdf, free, bbox, rng
+
+
+STEPS = [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)]
+
+
+@settings(max_examples=60, deadline=None)
+@given(grids(), st.sampled_from(STEPS))
+def test_shift_matches_twin_and_conserves_mass(case, step):
+    pdf, free, bbox, _ = case
+    blocked = K.blocked_neighbours(free, *step)
+    a, b = np.zeros_like(pdf), np.zeros_like(pdf)
+    K.shift_blocked(pdf, a, free, blocked, *step, bbox)
+    K.shift_blocked_numpy(pdf, b, free, blocked, *step, bbox)
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-10)
+    assert abs(a.sum() - pdf.sum()) < 1e-10
+    assert np.all(a[~free] == 0.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(grids(), st.floats(0.0, 1.0 / 6.0))
+def test_diffuse_matches_twin_and_conserves_mass(case, a_value):
+    pdf, free, bbox, _ = case
+    n_blocked = sum(K.blocked_neighbours(free, *s) for s in STEPS).astype(np.uint8)
+    a, b = np.zeros_like(pdf), np.zeros_like(pdf)
+    K.diffuse_blocked(pdf, a, free, n_blocked, a_value, bbox)
+    K.diffuse_blocked_numpy(pdf, b, free, n_blocked, a_value, bbox)
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-10)
+    assert abs(a.sum() - pdf.sum()) < 1e-10
+    assert np.all(a >= 0) and np.all(a[~free] == 0.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(grids())
+def test_multiply_total_matches_twin(case):
+    pdf, free, bbox, rng = case
+    likelihood = rng.random(pdf.shape)
+    a, b = pdf.copy(), pdf.copy()
+    ta = K.multiply_total(a, likelihood, 0.5, bbox)
+    tb = K.multiply_total_numpy(b, likelihood, 0.5, bbox)
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(ta, tb, rtol=0, atol=1e-10)
+
+
+@settings(max_examples=60, deadline=None)
+@given(grids(), st.booleans(), st.floats(1e-6, 0.5))
+def test_scale_crop_matches_twin(case, crop, threshold):
+    pdf, free, bbox, _ = case
+    a, b = pdf.copy(), pdf.copy()
+    box_a, drop_a = K.scale_crop(a, 0.7, threshold, crop, bbox)
+    box_b, drop_b = K.scale_crop_numpy(b, 0.7, threshold, crop, bbox)
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-10)
+    np.testing.assert_array_equal(box_a, box_b)
+    assert abs(drop_a - drop_b) < 1e-10
+    assert abs(a.sum() + drop_a - 0.7 * pdf.sum()) < 1e-10
+
+
+@settings(max_examples=60, deadline=None)
+@given(grids(), st.booleans())
+def test_moments_match_twin(case, with_plogp):
+    pdf, free, bbox, _ = case
+    if pdf.sum() == 0:
+        pdf[bbox[0], bbox[2], bbox[4]] = 1.0
+    lower, res = np.array([0.1, -0.2, 0.3]), 0.01
+    got = K.moments(pdf, bbox, lower, res, with_plogp)
+    want = K.moments_numpy(pdf, bbox, lower, res, with_plogp)
+    for g, w in zip(got, want):
+        np.testing.assert_allclose(g, w, rtol=1e-9, atol=1e-10)
+
+
+@settings(max_examples=60, deadline=None)
+@given(grids())
+def test_map_index_and_mass_above_match_twins(case):
+    pdf, free, bbox, rng = case
+    if pdf.sum() == 0:
+        pdf[bbox[0], bbox[2], bbox[4]] = 1.0
+    if rng.random() < 0.5:  # make ties
+        pdf = np.where(pdf > 0, np.round(pdf, 1), 0.0)
+        if pdf.sum() == 0:
+            pdf[bbox[0], bbox[2], bbox[4]] = 1.0
+    np.testing.assert_array_equal(K.map_index(pdf, bbox, 1e-9), K.map_index_numpy(pdf, bbox, 1e-9))
+    level = float(rng.random() * pdf.max())
+    np.testing.assert_allclose(K.mass_above(pdf, bbox, level), K.mass_above_numpy(pdf, bbox, level), atol=1e-10)
+
+
+def test_map_of_a_uniform_box_is_its_centre():
+    pdf = np.zeros((9, 9, 9))
+    pdf[2:7, 1:8, 3:6] = 1.0
+    bbox = np.array([0, 9, 0, 9, 0, 9])
+    np.testing.assert_array_equal(K.map_index(pdf, bbox, 1e-9), [4, 4, 4])
+
+
+def test_zero_outside_keeps_inner_box_only():
+    array = np.ones((4, 4, 4))
+    K.zero_outside(array, np.array([0, 4, 0, 4, 0, 4]), np.array([1, 3, 1, 3, 1, 3]))
+    assert array.sum() == 8 and array[1:3, 1:3, 1:3].sum() == 8
