@@ -1,0 +1,476 @@
+"""dm_control environments: the KUKA LWR4 (or a teacher's hand) plugging into socket A, B or C.
+
+Physics / Task / ``control.Environment`` split of the dm_control suite. Each control step (0.01 s,
+100 Hz like the sensors) runs ten 1 ms physics steps, each with the torque loop of
+:mod:`pbdpomdp.envs.kuka.control` (Eq. 4.5.6 with the hybrid force law of §4.5.1):
+
+    action u = [ẋ (3,) m/s, ω (3,) rad/s]   (or (3,): ω = 0) in the wall frame
+      → reference pose (force law on x in contact, stop above 8 N)
+      → τ = Jᵀ(−K e − D ė) + g(q) → MuJoCo (implicitfast, elliptic cones).
+
+Observations follow the shared contract (contracts.md) of the kinematic search world:
+``velocity`` (3,) and ``angular_velocity`` (3,) — the measured plug twist averaged over the step
+plus noise; ``wrench`` (6,) — the tared, noisy F/T reading as the environment's force/torque ON
+the plug in the wall frame (torque about the sensing point), averaged over the step;
+``feature`` = ``feature_from_wrench(wrench)`` (h(φ)); ``true_position`` (3,) — the plug centre (the
+tips' plane); ``socket_edge`` — a plug geom touches a socket geom; ``connected`` — every tip within
+``HOLE_RADIUS`` of its hole's axis and at least ``connection_depth`` below the hole face; ``time``.
+Reward 100 on connection (terminal, discount 0). A simulation that goes unstable (MuJoCo warning,
+non-finite state, runaway velocity) ends the episode with discount 0 and ``env.failed`` set.
+
+Registered names (:func:`make_env`): ``"kuka-socket"`` (the arm), ``"handheld-socket"`` (a free
+hand-held plug driven by the same Cartesian law with softer, human-like gains: the teachers).
+"""
+from __future__ import annotations
+
+import collections
+import logging
+import math
+import os
+from typing import Any, Callable
+
+import mujoco
+import numpy as np
+from dm_control import mujoco as dm_mujoco
+from dm_control.mujoco import wrapper
+from dm_control.rl import control
+from dm_env import specs
+
+from pbdpomdp.world import HOLE_RADIUS, PLUG_TIPS, World, feature_from_wrench
+
+from .control import HybridForceConfig, ImpedanceGains, SensorNoise, TorqueLoop
+from .kinematics import NOMINAL_POSTURE, solve_ik
+from .model import ModelConfig, build_mjcf, load_model
+
+__all__ = ["SocketPhysics", "SocketTask", "SocketEnvironment", "make_env", "ENV_NAMES",
+           "OBSERVATION_KEYS", "CONTROL_TIMESTEP"]
+
+logger = logging.getLogger(__name__)
+
+CONTROL_TIMESTEP = 0.01  # s
+OBSERVATION_KEYS = ("velocity", "angular_velocity", "wrench", "feature", "true_position", "socket_edge",
+                    "connected", "time")
+MAX_SPEED = 0.25  # m/s, bound of the commanded linear velocity
+MAX_ANGULAR_SPEED = 1.0  # rad/s
+_RUNAWAY_SPEED = 3.0  # m/s or rad/s of the plug: the simulation has diverged
+_TARE_STEPS = 30
+
+
+class SocketPhysics(dm_mujoco.Physics):
+    """MuJoCo physics with the 1 kHz impedance / hybrid force loop inside :meth:`step`.
+
+    Build with :meth:`build`; ``mode`` is ``"arm"`` or ``"handheld"``.
+    """
+
+    @classmethod
+    def build(cls, world: World, mode: str = "arm", model_config: ModelConfig | None = None,
+              gains: ImpedanceGains | None = None, hybrid: HybridForceConfig | None = None,
+              noise: SensorNoise | None = None, xml: str | None = None,
+              source: str = "<generated MJCF>", backend: str = "numba") -> "SocketPhysics":
+        """Generate (or take) the MJCF, compile it and attach the controller.
+
+        Raises
+        ------
+        ValueError
+            If the model fails to compile or lacks the sites/sensors the controller needs.
+        """
+        model_config = model_config or ModelConfig()
+        if xml is None:
+            xml = build_mjcf(world, mode, model_config)
+        model = load_model(xml, source)  # ValueError naming the source
+        for kind, name in (("site", "plug"), ("site", "ft_sensor"), ("sensor", "ft_force"),
+                           ("sensor", "ft_torque")):
+            try:
+                getattr(model, kind)(name)
+            except KeyError as error:
+                raise ValueError(f"model {source} has no {kind} named {name!r}") from error
+        expected_nv = 7 if mode == "arm" else 6
+        if model.nv != expected_nv:
+            raise ValueError(f"model {source} has {model.nv} degrees of freedom, mode {mode!r} needs {expected_nv}")
+        physics = cls.from_model(wrapper.MjModel(model))
+        physics._setup(world, mode, model_config, gains, hybrid, noise, backend)
+        return physics
+
+    def _setup(self, world, mode, model_config, gains, hybrid, noise, backend="numba") -> None:
+        model, data = self.model.ptr, self.data.ptr
+        self.world = world
+        self.mode = mode
+        self.model_config = model_config
+        if gains is None:
+            gains = ImpedanceGains() if mode == "arm" else ImpedanceGains.hand()
+        posture = NOMINAL_POSTURE if mode == "arm" else None
+        self.loop = TorqueLoop(model, data, gains, hybrid, noise, posture, backend)
+        self.noise = self.loop.noise
+        self.command = self.loop.command
+        self.rng = np.random.default_rng(0)
+        self.failure_: str | None = None
+        self.saturated_ = False
+        self.step_wrench_ = np.zeros(6)
+        self.step_twist_ = np.zeros(6)
+        self._site = model.site("plug").id
+        plug_body = model.site_bodyid[self._site]
+        self._plug_geoms = np.array([g for g in range(model.ngeom) if model.geom_bodyid[g] == plug_body
+                                     and model.geom_contype[g]])
+        self._socket_geoms = np.array([g for g in range(model.ngeom)
+                                       if (model.geom(g).name or "").startswith("socket")])
+        self._torque_limit = np.abs(model.actuator_ctrlrange[:, 1]).copy() if mode == "arm" else None
+        self._ctrl = data.ctrl
+        self._applied = data.qfrc_applied
+        self._last_good = None
+
+    # -- episode ----------------------------------------------------------------------------------
+    def place(self, position: np.ndarray, rotation: np.ndarray | None = None) -> None:
+        """Put the plug frame at ``position`` (3,) m with ``rotation`` (3, 3) (default I), at rest,
+        let it settle with no command and tare the sensor (out of contact)."""
+        model, data = self.model.ptr, self.data.ptr
+        rotation = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
+        if self.mode == "arm":
+            scratch = mujoco.MjData(model)
+            data.qpos[:7] = solve_ik(model, scratch, "plug", position, rotation)
+        else:
+            quat = np.zeros(4)
+            mujoco.mju_mat2Quat(quat, rotation.ravel())
+            data.qpos[:3] = position
+            data.qpos[3:7] = quat
+        data.qvel[:] = 0.0
+        data.ctrl[:] = 0.0
+        data.qfrc_applied[:] = 0.0
+        mujoco.mj_forward(model, data)
+        self.failure_ = None
+        self.saturated_ = False
+        self._last_good = None
+        loop = self.loop
+        loop.reset(data, rotation)
+        loop.sensor.bias_[:] = 0.0
+        loop.update_projector()
+        readings = []
+        for _ in range(_TARE_STEPS):
+            self._substep(None)
+            readings.append(loop.sensor.raw(data))
+        loop.sensor.tare(np.asarray(readings[_TARE_STEPS // 2:]))
+        loop.reset(data, rotation)
+        loop.update_projector()
+        data.time = 0.0
+        self.step_wrench_[:] = 0.0
+        self.step_twist_[:] = loop.jacobian_ @ data.qvel
+
+    def _substep(self, noise: np.ndarray | None) -> None:
+        model, data = self.model.ptr, self.data.ptr
+        tau = self.loop.substep(data, noise)
+        if self._torque_limit is not None:
+            if not self.saturated_ and np.any(np.abs(tau) > self._torque_limit):
+                self.saturated_ = True
+            self._ctrl[:] = tau  # clamped to the torque limits by MuJoCo (ctrlrange)
+        else:
+            self._applied[:] = tau
+        mujoco.mj_step2(model, data)
+        mujoco.mj_step1(model, data)
+
+    def step(self, nstep: int = 1) -> None:
+        """Advance ``nstep`` 1 ms steps of physics and torque loop; divergence sets ``failure_``."""
+        if self.failure_ is not None:
+            return
+        data = self.data.ptr
+        loop = self.loop
+        noise = self.rng.standard_normal((nstep, 6))
+        wrench = self.step_wrench_
+        twist = self.step_twist_
+        wrench[:] = 0.0
+        twist[:] = 0.0
+        try:
+            with self.check_invalid_state():
+                loop.update_jacobian(data)
+                loop.update_projector()
+                for k in range(nstep):
+                    self._substep(noise[k])
+                    wrench += loop.wrench_
+                    twist += loop.twist_
+        except control.PhysicsError as error:
+            self._fail(f"MuJoCo reported an invalid state: {error}")
+            return
+        wrench /= nstep
+        twist /= nstep
+        if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel)) and np.all(np.isfinite(wrench))):
+            self._fail("non-finite simulation state")
+        elif np.max(np.abs(twist)) > _RUNAWAY_SPEED:
+            self._fail(f"runaway plug velocity {np.abs(twist).max():.3g}")
+
+    def _fail(self, reason: str) -> None:
+        self.failure_ = reason
+        logger.warning("simulation unstable, episode marked failed: %s", reason)
+
+    # -- measurements -----------------------------------------------------------------------------
+    def plug_position(self) -> np.ndarray:
+        """True plug-centre position (3,) in the wall frame, m (a copy)."""
+        return self.data.ptr.site_xpos[self._site].copy()
+
+    def plug_rotation(self) -> np.ndarray:
+        """True plug orientation (3, 3) in the wall frame (a copy)."""
+        return self.data.ptr.site_xmat[self._site].reshape(3, 3).copy()
+
+    def tip_positions(self) -> np.ndarray:
+        """Pin tips (3, 3) in the wall frame, m."""
+        return self.plug_position() + PLUG_TIPS @ self.plug_rotation().T
+
+    def touches_socket(self) -> bool:
+        """Whether a plug geom is in contact with a socket geom now."""
+        data = self.data.ptr
+        if data.ncon == 0 or len(self._socket_geoms) == 0:
+            return False
+        geoms = data.contact.geom[:data.ncon]
+        plug = np.isin(geoms, self._plug_geoms)
+        socket = np.isin(geoms, self._socket_geoms)
+        return bool(np.any((plug[:, 0] & socket[:, 1]) | (plug[:, 1] & socket[:, 0])))
+
+    def is_connected(self, depth: float) -> bool:
+        """Every tip within ``HOLE_RADIUS`` of its hole's axis and ``depth`` m below the hole face."""
+        tips = self.tip_positions()
+        lateral = np.linalg.norm(tips[:, 1:] - self.world.holes[:, 1:], axis=1)
+        return bool(np.all(lateral <= HOLE_RADIUS) and np.all(tips[:, 0] <= self.world.socket_face_x - depth))
+
+    def measurement(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(velocity (3,), angular velocity (3,), wrench (6,)) of the last control step, with noise."""
+        if self.failure_ is not None and self._last_good is not None:
+            return tuple(a.copy() for a in self._last_good)
+        noise = self.rng.standard_normal(6)
+        velocity = self.step_twist_[:3] + self.noise.velocity * noise[:3]
+        angular = self.step_twist_[3:] + self.noise.angular_velocity * noise[3:]
+        wrench = self.step_wrench_.copy()
+        if not (np.all(np.isfinite(velocity)) and np.all(np.isfinite(angular)) and np.all(np.isfinite(wrench))):
+            velocity, angular, wrench = np.zeros(3), np.zeros(3), np.zeros(6)
+        self._last_good = (velocity.copy(), angular.copy(), wrench.copy())
+        return velocity, angular, wrench
+
+
+class SocketTask(control.Task):
+    """Reach, search along and connect to the socket; the episode starts at ``start``.
+
+    Parameters
+    ----------
+    start : (3,) array, optional
+        Plug-centre start position in the wall frame, m (default 3 cm in front of the wall, 8 cm to
+        the right (−y) of the socket centre).
+    start_jitter : float
+        Uniform jitter (±, m) added to ``start`` in y and z at each reset (0: none).
+    connection_depth : float
+        How far below the hole face the tips must be to count as connected, m.
+    rng : np.random.Generator or int, optional
+        Source of sensor noise and start jitter (seeded for determinism).
+    """
+
+    def __init__(self, start: np.ndarray | None = None, start_jitter: float = 0.0, connection_depth: float = 0.003,
+                 rng: np.random.Generator | int | None = None) -> None:
+        self._start = None if start is None else _finite_vector(start, 3, "start")
+        if not (np.isfinite(start_jitter) and start_jitter >= 0):
+            raise ValueError(f"start_jitter must be non-negative, got {start_jitter!r}")
+        if not (np.isfinite(connection_depth) and connection_depth > 0):
+            raise ValueError(f"connection_depth must be positive, got {connection_depth!r}")
+        self.start_jitter = float(start_jitter)
+        self.connection_depth = float(connection_depth)
+        self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        self._next_start: np.ndarray | None = None
+        self.start_: np.ndarray | None = None
+
+    def default_start(self, world: World) -> np.ndarray:
+        """3 cm in front of the wall, 8 cm to the right of the socket centre (wall frame, m)."""
+        return world.socket_position + np.array([0.03, -0.08, 0.0])
+
+    def set_next_start(self, position: np.ndarray | None) -> None:
+        """Use ``position`` (3,) as the start of the next episode only."""
+        self._next_start = None if position is None else _finite_vector(position, 3, "start")
+
+    # -- dm_control Task API ------------------------------------------------------------------------
+    def initialize_episode(self, physics: SocketPhysics) -> None:
+        physics.rng = self.rng
+        start = self._next_start if self._next_start is not None else self._start
+        self._next_start = None
+        if start is None:
+            start = self.default_start(physics.world)
+        start = np.array(start, dtype=float)
+        if self.start_jitter > 0:
+            start[1:] += self.rng.uniform(-self.start_jitter, self.start_jitter, 2)
+        world = physics.world
+        if not world.is_free(start) or start[0] <= world.socket_face_x + 0.002 and _over_socket(world, start):
+            raise ValueError(f"start {start.tolist()} puts the plug inside or against a solid")
+        if start[0] <= world.wall.upper[0] + 0.002:
+            raise ValueError(f"start {start.tolist()} must be in front of the wall (x > 2 mm) to tare the sensor")
+        self.start_ = start
+        physics.place(start)
+
+    def before_step(self, action: np.ndarray, physics: SocketPhysics) -> None:
+        physics.command[:] = validate_action(action)
+
+    def after_step(self, physics: SocketPhysics) -> None:
+        pass
+
+    def get_observation(self, physics: SocketPhysics) -> collections.OrderedDict:
+        velocity, angular, wrench = physics.measurement()
+        obs = collections.OrderedDict()
+        obs["velocity"] = velocity
+        obs["angular_velocity"] = angular
+        obs["wrench"] = wrench
+        obs["feature"] = int(feature_from_wrench(wrench))
+        obs["true_position"] = physics.plug_position()
+        obs["socket_edge"] = physics.touches_socket()
+        obs["connected"] = physics.failure_ is None and physics.is_connected(self.connection_depth)
+        obs["time"] = float(physics.data.time)
+        return obs
+
+    def get_reward(self, physics: SocketPhysics) -> float:
+        return 100.0 if physics.failure_ is None and physics.is_connected(self.connection_depth) else 0.0
+
+    def get_termination(self, physics: SocketPhysics) -> float | None:
+        if physics.failure_ is not None:
+            return 0.0
+        if physics.is_connected(self.connection_depth):
+            return 0.0
+        return None
+
+    def action_spec(self, physics: SocketPhysics) -> specs.BoundedArray:
+        bound = np.array([MAX_SPEED] * 3 + [MAX_ANGULAR_SPEED] * 3)
+        return specs.BoundedArray((6,), np.float64, -bound, bound, name="velocity_command")
+
+    def observation_spec(self, physics: SocketPhysics) -> collections.OrderedDict:
+        return collections.OrderedDict(
+            velocity=specs.Array((3,), np.float64, name="velocity"),
+            angular_velocity=specs.Array((3,), np.float64, name="angular_velocity"),
+            wrench=specs.Array((6,), np.float64, name="wrench"),
+            feature=specs.BoundedArray((), np.int64, 0, 31, name="feature"),
+            true_position=specs.Array((3,), np.float64, name="true_position"),
+            socket_edge=specs.Array((), bool, name="socket_edge"),
+            connected=specs.Array((), bool, name="connected"),
+            time=specs.Array((), np.float64, name="time"),
+        )
+
+    def step_spec(self, physics: SocketPhysics) -> None:  # dm_control Task API: no step spec
+        return None
+
+
+def _over_socket(world: World, position: np.ndarray) -> bool:
+    tips = position + PLUG_TIPS
+    return any(np.any((tips[:, 1] > b.lower[1]) & (tips[:, 1] < b.upper[1]) & (tips[:, 2] > b.lower[2])
+                      & (tips[:, 2] < b.upper[2])) for b in world.socket_boxes)
+
+
+def _finite_vector(value: Any, size: int, name: str) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.shape != (size,) or not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must be a finite ({size},) array, got {value!r}")
+    return array.copy()
+
+
+def validate_action(action: Any) -> np.ndarray:
+    """The command as (6,) [ẋ, ω]; (3,) is padded with ω = 0; bounded to the action spec.
+
+    Raises
+    ------
+    ValueError
+        If ``action`` is not (3,) or (6,) or contains NaN / inf.
+    """
+    array = np.asarray(action, dtype=float)
+    if array.shape not in ((3,), (6,)):
+        raise ValueError(f"action must have shape (3,) or (6,), got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"action contains NaN or inf: {array.tolist()}")
+    command = np.zeros(6)
+    command[:array.size] = array
+    np.clip(command[:3], -MAX_SPEED, MAX_SPEED, out=command[:3])
+    np.clip(command[3:], -MAX_ANGULAR_SPEED, MAX_ANGULAR_SPEED, out=command[3:])
+    return command
+
+
+class SocketEnvironment(control.Environment):
+    """``control.Environment`` with the world, the failure flag and an optional start for reset.
+
+    Use :func:`make_env` to build one.
+    """
+
+    def __init__(self, physics: SocketPhysics, task: SocketTask, time_limit: float = 60.0) -> None:
+        super().__init__(physics, task, time_limit=time_limit, control_timestep=CONTROL_TIMESTEP,
+                         flat_observation=False, legacy_step=True)
+
+    @property
+    def world(self) -> World:
+        return self.physics.world
+
+    @property
+    def failed(self) -> bool:
+        """Whether the current episode ended because the simulation went unstable."""
+        return self.physics.failure_ is not None
+
+    @property
+    def failure_reason(self) -> str | None:
+        return self.physics.failure_
+
+    def reset(self, start: np.ndarray | None = None):
+        """Start an episode (optionally at plug position ``start`` (3,) m, wall frame)."""
+        if start is not None:
+            self.task.set_next_start(start)
+        return super().reset()
+
+    def step(self, action):
+        """Apply the velocity command ``action`` ((3,) or (6,)) for one control step (0.01 s)."""
+        validate_action(action)  # fail before touching the simulation
+        return super().step(action)
+
+
+def _make(mode: str, socket: str | World = "A", *, world: World | None = None, start=None,
+          start_jitter: float = 0.0, seed: int | np.random.Generator | None = None, time_limit: float = 60.0,
+          model_config: ModelConfig | None = None, gains: ImpedanceGains | None = None,
+          hybrid: HybridForceConfig | None = None, noise: SensorNoise | None = None,
+          connection_depth: float = 0.003, model_path: str | os.PathLike | None = None,
+          backend: str = "numba") -> SocketEnvironment:
+    if world is None:
+        world = socket if isinstance(socket, World) else _world_for(socket)
+    elif not isinstance(world, World):
+        raise ValueError(f"world must be a pbdpomdp.world.World, got {type(world).__name__}")
+    if not (np.isfinite(time_limit) and time_limit > 0):
+        raise ValueError(f"time_limit must be positive, got {time_limit!r}")
+    xml, source = None, "<generated MJCF>"
+    if model_path is not None:
+        source = os.fspath(model_path)
+        if not os.path.isfile(source):
+            raise FileNotFoundError(f"model_path {source} does not exist")
+        with open(source, encoding="utf-8") as handle:
+            xml = handle.read()
+    physics = SocketPhysics.build(world, mode, model_config, gains, hybrid, noise, xml=xml, source=source,
+                                  backend=backend)
+    task = SocketTask(start=start, start_jitter=start_jitter, connection_depth=connection_depth, rng=seed)
+    return SocketEnvironment(physics, task, time_limit=time_limit)
+
+
+def _world_for(socket: Any) -> World:
+    if not isinstance(socket, str) or socket not in ("A", "B", "C"):
+        raise ValueError(f"socket must be one of 'A', 'B', 'C', got {socket!r}")
+    return World.default(socket)
+
+
+_REGISTRY: dict[str, Callable[..., SocketEnvironment]] = {
+    "kuka-socket": lambda **options: _make("arm", **options),
+    "handheld-socket": lambda **options: _make("handheld", **options),
+}
+ENV_NAMES = tuple(_REGISTRY)
+
+
+def make_env(name: str, **options: Any) -> SocketEnvironment:
+    """Build a registered environment.
+
+    Parameters
+    ----------
+    name : {"kuka-socket", "handheld-socket"}
+    **options
+        ``socket`` ("A", "B", "C" or a World), ``world`` (World, e.g. ``World.default("A").with_socket_at(y, z)``),
+        ``start`` (3,) m, ``start_jitter`` m, ``seed`` (int or np.random.Generator), ``time_limit`` s,
+        ``model_config``, ``gains``, ``hybrid``, ``noise``, ``connection_depth`` m, ``model_path``
+        (an MJCF file to load instead of the generated model).
+
+    Raises
+    ------
+    ValueError
+        Unknown ``name`` or socket, a model that fails to load.
+    FileNotFoundError
+        ``model_path`` does not exist.
+    """
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown environment name {name!r}; known: {', '.join(ENV_NAMES)}")
+    return _REGISTRY[name](**options)

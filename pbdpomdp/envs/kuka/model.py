@@ -1,0 +1,511 @@
+"""MJCF of the KUKA LWR4 with a wrist F/T sensor and plug, facing a wall with socket A, B or C.
+
+The model is generated from Python so that the wall and the socket come from
+:class:`pbdpomdp.world.World` (the boxes of the kinematic search world), refined where the physics
+needs more than boxes: the socket's hole face is cut into boxes around three square holes (half-width
+``HOLE_RADIUS``) so that the pins can physically enter, socket A's ring is a ring of capsules, socket
+B's funnel has chamfered (tilted) walls. The MJCF world frame *is* the wall frame of contracts.md:
+origin on the wall's front surface at the wall centre, +x out of the wall, +y left, +z up; gravity
+along −z.
+
+Arm (§4.5.1, Fig. 4.11): seven revolute joints on the LWR4's standard Denavit-Hartenberg parameters,
+frame i relative to frame i−1 being T_i = Rot_z(q_i) · Trans_z(d_i) · Rot_x(α_i) with
+
+    d = (0.3105, 0, 0.40, 0, 0.39, 0, 0.078) m,   α = (π/2, −π/2, −π/2, π/2, π/2, −π/2, 0),
+
+capsule links with masses (2.7, 2.7, 2.5, 2.5, 1.7, 1.8, 0.3) kg and solid-cylinder inertias, joint
+limits ±170° (A1, A3, A5, A7) and ±120° (A2, A4, A6), torque limits (176, 176, 100, 100, 100, 38, 38)
+N m (motor actuators with clamped controls), reflected rotor inertia as joint armature and viscous
+joint damping. The flange carries the force/torque sensor (MuJoCo ``force`` and ``torque`` sensors on
+the site ``ft_sensor``), the plug holder and the plug, whose frame (site ``plug``) is the plug centre of
+ARCHITECTURE.md: the pin tips lie at ``PLUG_TIPS`` from it and the pins extend along +x behind the tips.
+At the reference orientation R = I the plug frame is aligned with the wall frame.
+
+Hand-held mode (the simulated teachers, issue 7 item 4): the same sensor, holder and plug on a free
+"hand" body instead of the arm; the environment drives it with a Cartesian force law.
+
+Contacts: margin = gap = 0 on every colliding geom (MuJoCo 4 changed the margin/gap semantics;
+the pins and holes must not touch before they touch), elliptic friction cones, ``implicitfast``
+integration at 1 ms.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import mujoco
+import numpy as np
+
+from pbdpomdp.world import HOLE_RADIUS, PLUG_TIPS, World
+
+__all__ = [
+    "DH_D",
+    "DH_ALPHA",
+    "JOINT_LIMITS",
+    "TORQUE_LIMITS",
+    "LINK_MASSES",
+    "ModelConfig",
+    "build_mjcf",
+    "load_model",
+    "hole_face_boxes",
+]
+
+#: Standard DH offsets d_i (m) and twists α_i (rad) of the LWR4 (§4.5.1).
+DH_D = (0.3105, 0.0, 0.40, 0.0, 0.39, 0.0, 0.078)
+DH_ALPHA = (math.pi / 2, -math.pi / 2, -math.pi / 2, math.pi / 2, math.pi / 2, -math.pi / 2, 0.0)
+#: Joint limits (rad): ±170° for A1, A3, A5, A7 and ±120° for A2, A4, A6.
+JOINT_LIMITS = tuple(math.radians(v) for v in (170, 120, 170, 120, 170, 120, 170))
+#: Joint torque limits (N m).
+TORQUE_LIMITS = (176.0, 176.0, 100.0, 100.0, 100.0, 38.0, 38.0)
+#: Link masses (kg), after published LWR4 identification (about 16 kg in all).
+LINK_MASSES = (2.7, 2.7, 2.5, 2.5, 1.7, 1.8, 0.3)
+_LINK_RADII = (0.060, 0.060, 0.060, 0.055, 0.055, 0.050, 0.040)
+_ARMATURE = (0.30, 0.30, 0.20, 0.20, 0.10, 0.05, 0.05)  # kg m², reflected rotor inertia
+_DAMPING = (0.5, 0.5, 0.3, 0.3, 0.2, 0.1, 0.1)  # N m s / rad
+_BASE_HEIGHT = 0.11  # m, fixed base below joint A1's link
+
+# Tool stack along the plug's +x axis from the pin tips (m).
+_SENSOR_HALF = 0.011  # ATI Nano25: 21.6 mm tall; the sensing plane sits at its middle
+_HOLDER_LENGTH = 0.060
+_HOUSING_LENGTH = 0.020
+_HOUSING_HALF_Y = 0.014
+_HOUSING_HALF_Z = 0.011
+
+# Contact classes: the plug collides with the wall/socket; the arm's links collide with the wall only.
+_STATIC = 'contype="1" conaffinity="3"'
+_PLUG = 'contype="1" conaffinity="1"'
+_ARM = 'contype="2" conaffinity="0"'
+_VISUAL = 'contype="0" conaffinity="0" group="1"'
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Physical parameters of the generated model.
+
+    Parameters
+    ----------
+    pin_radius : float
+        Radius of the three cylindrical pins, m (Type J: 4 mm diameter). The clearance in a hole is
+        ``HOLE_RADIUS - pin_radius`` (0.5 mm by default).
+    pin_length : float
+        Pin length, m.
+    hole_depth : float
+        Depth of the holes below the hole face, m (limited by how proud the socket is).
+    friction : float
+        Sliding friction coefficient plug/wall and plug/socket.
+    base_position : (3,) tuple
+        Position of the robot's base (the floor of link A1) in the wall frame, m.
+    base_yaw : float
+        Rotation of the base about +z, rad (0: the arm bends toward −x, i.e. toward the wall).
+    timestep : float
+        Physics time step, s (the 1 kHz torque loop).
+    contact_solref : tuple
+        (time constant s, damping ratio) of the plug's contacts; the time constant must be ≥ 2 timesteps.
+    hand_mass : float
+        Mass of the teacher's hand body in hand-held mode (behind the sensor, so it is not sensed), kg.
+    """
+
+    pin_radius: float = 0.0020
+    pin_length: float = 0.018
+    hole_depth: float = 0.010
+    friction: float = 0.3
+    base_position: tuple[float, float, float] = (0.80, 0.0, -0.50)
+    base_yaw: float = 0.0
+    timestep: float = 0.001
+    contact_solref: tuple[float, float] = (0.02, 1.0)
+    contact_solimp: tuple[float, float, float] = (0.1, 0.9, 0.001)
+    hand_mass: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("pin_radius", "pin_length", "hole_depth", "friction", "timestep", "hand_mass"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"ModelConfig.{name} must be positive and finite, got {value!r}")
+        if self.pin_radius >= HOLE_RADIUS:
+            raise ValueError(
+                f"ModelConfig.pin_radius ({self.pin_radius}) must be below HOLE_RADIUS ({HOLE_RADIUS})")
+        if self.hole_depth >= self.pin_length:
+            raise ValueError(f"ModelConfig.hole_depth ({self.hole_depth}) must be below pin_length")
+        if len(self.base_position) != 3 or not np.all(np.isfinite(self.base_position)):
+            raise ValueError(f"ModelConfig.base_position must be 3 finite numbers, got {self.base_position!r}")
+        if len(self.contact_solref) != 2 or self.contact_solref[0] < 2 * self.timestep:
+            raise ValueError(
+                f"ModelConfig.contact_solref time constant must be >= 2 timesteps, got {self.contact_solref!r}")
+
+    @property
+    def clearance(self) -> float:
+        """Radial clearance of a pin in its hole, m."""
+        return HOLE_RADIUS - self.pin_radius
+
+
+# --------------------------------------------------------------------------------------------------
+# small XML helpers
+def _f(values) -> str:
+    return " ".join(f"{float(v):.6g}" for v in np.atleast_1d(values))
+
+
+def _quat_x(angle: float) -> np.ndarray:
+    return np.array([math.cos(angle / 2), math.sin(angle / 2), 0.0, 0.0])
+
+
+def _box(name: str, lower, upper, cls: str, rgba: str, extra: str = "") -> str:
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    return (f'<geom name="{name}" type="box" pos="{_f((lower + upper) / 2)}" size="{_f((upper - lower) / 2)}" '
+            f'{cls} rgba="{rgba}" {extra}/>')
+
+
+def _cylinder_inertia(mass: float, radius: float, length: float, axis: int) -> np.ndarray:
+    axial = 0.5 * mass * radius**2
+    transverse = mass * (3 * radius**2 + length**2) / 12.0
+    inertia = np.full(3, transverse)
+    inertia[axis] = axial
+    return inertia
+
+
+# --------------------------------------------------------------------------------------------------
+# socket geometry
+def _rectangles_around(lo: np.ndarray, hi: np.ndarray, holes: list[tuple[np.ndarray, np.ndarray]]):
+    """Decompose the rectangle [lo, hi] (y, z) minus axis-aligned hole rectangles into rectangles.
+
+    A grid over every rectangle edge; solid cells merged along y per row, then identical spans merged
+    along z. Returns a list of (lo (2,), hi (2,)).
+    """
+    ys = sorted({lo[0], hi[0], *[h[0][0] for h in holes], *[h[1][0] for h in holes]})
+    zs = sorted({lo[1], hi[1], *[h[0][1] for h in holes], *[h[1][1] for h in holes]})
+    ys = [y for y in ys if lo[0] <= y <= hi[0]]
+    zs = [z for z in zs if lo[1] <= z <= hi[1]]
+
+    def solid(yc: float, zc: float) -> bool:
+        return not any(h[0][0] < yc < h[1][0] and h[0][1] < zc < h[1][1] for h in holes)
+
+    rows = []  # (z0, z1, [(y0, y1), ...])
+    for z0, z1 in zip(zs[:-1], zs[1:]):
+        spans, start = [], None
+        for y0, y1 in zip(ys[:-1], ys[1:]):
+            if solid(0.5 * (y0 + y1), 0.5 * (z0 + z1)):
+                start = y0 if start is None else start
+                end = y1
+            elif start is not None:
+                spans.append((start, end))
+                start = None
+        if start is not None:
+            spans.append((start, end))
+        rows.append([z0, z1, spans])
+    merged = []
+    for row in rows:
+        if merged and merged[-1][2] == row[2] and math.isclose(merged[-1][1], row[0]):
+            merged[-1][1] = row[1]
+        else:
+            merged.append(row)
+    return [(np.array([y0, z0]), np.array([y1, z1])) for z0, z1, spans in merged for y0, y1 in spans]
+
+
+def hole_face_boxes(world: World, hole_depth: float) -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray]:
+    """Solid boxes replacing the socket box that carries the hole face, with the holes cut out.
+
+    Parameters
+    ----------
+    world : World
+    hole_depth : float
+        Depth of the holes below ``world.socket_face_x``, m (clipped to the socket's body).
+
+    Returns
+    -------
+    boxes : list of (lower (3,), upper (3,))
+        The cut body: a slab of ``hole_depth`` around three square holes of half-width
+        ``HOLE_RADIUS`` centred on ``world.holes``, plus the solid remainder behind it.
+    hole_bottoms : (3,) array
+        x of each hole's bottom, m.
+    """
+    face_x = world.socket_face_x
+    body = _hole_body(world)
+    depth = min(hole_depth, face_x - body.lower[0])
+    slab_x0 = face_x - depth
+    holes = [(h[1:] - HOLE_RADIUS, h[1:] + HOLE_RADIUS) for h in world.holes]
+    boxes = []
+    for lo, hi in _rectangles_around(body.lower[1:], body.upper[1:], holes):
+        boxes.append((np.r_[slab_x0, lo], np.r_[face_x, hi]))
+    if slab_x0 - body.lower[0] > 1e-9:
+        boxes.append((body.lower.copy(), np.r_[slab_x0, body.upper[1:]]))
+    return boxes, np.full(3, slab_x0)
+
+
+def _hole_body(world: World):
+    for box in world.socket_boxes:
+        if math.isclose(box.upper[0], world.socket_face_x) and np.all(
+                (world.holes[:, 1:] > box.lower[1:]) & (world.holes[:, 1:] < box.upper[1:])):
+            return box
+    raise ValueError(f"world: no socket box carries the hole face at x = {world.socket_face_x}")
+
+
+def _socket_xml(world: World, config: ModelConfig) -> str:
+    white, grey = "0.92 0.92 0.88 1", "0.75 0.75 0.72 1"
+    lines = []
+    body = _hole_body(world)
+    face_boxes, _ = hole_face_boxes(world, config.hole_depth)
+    for i, (lo, hi) in enumerate(face_boxes):
+        lines.append(_box(f"socket_face{i}", lo, hi, _STATIC, white, 'class="socket"'))
+    centre = world.socket_position
+    others = [b for b in world.socket_boxes if b is not body]
+    if world.socket == "A":
+        # Raised ring of radius ~0.021 m (World approximates it by a square frame 0.0195..0.0225 m
+        # from 0.010 to 0.014 m): 24 capsules of radius 2 mm in the plane x = face + 2 mm.
+        ring_radius = 0.021
+        tube = 0.002
+        x = world.socket_face_x + tube
+        count = 24
+        for k in range(count):
+            a0, a1 = 2 * math.pi * k / count, 2 * math.pi * (k + 1) / count
+            p0 = centre + [x - centre[0], ring_radius * math.cos(a0), ring_radius * math.sin(a0)]
+            p1 = centre + [x - centre[0], ring_radius * math.cos(a1), ring_radius * math.sin(a1)]
+            lines.append(f'<geom name="socket_ring{k}" type="capsule" fromto="{_f(p0)} {_f(p1)}" '
+                         f'size="{tube}" {_STATIC} class="socket" rgba="{grey}"/>')
+    elif world.socket == "B":
+        # Funnel: World's stepped recess (inner half-width 0.022 m at the mouth, 0.015 m deep down)
+        # with its upper step replaced by four chamfered plates from 0.022 m (front face) to 0.015 m.
+        lower_frame = [b for b in others if b.upper[0] <= body.upper[0] + 0.0051]
+        upper_frame = [b for b in others if b not in lower_frame]
+        for i, b in enumerate(lower_frame):
+            lines.append(_box(f"socket_wall{i}", b.lower, b.upper, _STATIC, white, 'class="socket"'))
+        x_mouth = max(b.upper[0] for b in upper_frame)
+        x_step = min(b.lower[0] for b in upper_frame)
+        outer = max(b.upper[1] for b in upper_frame) - centre[1]
+        w_mouth, w_step = 0.022, 0.015
+        # outer block of the upper step, minus the chamfer region: four bars outside w_mouth
+        for i, b in enumerate(upper_frame):
+            lines.append(_box(f"socket_rim{i}", b.lower, b.upper, _STATIC, white, 'class="socket"'))
+        depth = x_mouth - x_step
+        slope = math.atan2(w_mouth - w_step, depth)  # tilt of the chamfer from the x axis
+        length = math.hypot(w_mouth - w_step, depth)
+        thick = 0.0015
+        for k, (axis, sign) in enumerate([(2, 1), (2, -1), (1, 1), (1, -1)]):
+            # plate centre on the chamfer plane, pushed half a thickness into the solid
+            mid_w = 0.5 * (w_mouth + w_step)
+            normal_out = np.zeros(3)  # direction into the solid (away from the funnel axis)
+            normal_out[0] = -math.sin(slope)
+            normal_out[axis] = sign * math.cos(slope)
+            pos = np.array([0.5 * (x_mouth + x_step), 0.0, 0.0])
+            pos[axis] = sign * mid_w
+            pos = pos + normal_out * thick + centre * [0, 1, 1]
+            # plate frame: local x along the slope, local z along the normal
+            along = np.zeros(3)
+            along[0] = math.cos(slope)
+            along[axis] = sign * math.sin(slope)
+            side = np.cross(normal_out, along)
+            mat = np.column_stack([along, side, normal_out])
+            quat = np.zeros(4)
+            mujoco.mju_mat2Quat(quat, mat.ravel())
+            lines.append(
+                f'<geom name="socket_chamfer{k}" type="box" pos="{_f(pos)}" quat="{_f(quat)}" '
+                f'size="{_f([0.5 * length, outer, thick])}" {_STATIC} class="socket" rgba="{grey}"/>')
+    else:
+        for i, b in enumerate(others):
+            lines.append(_box(f"socket_part{i}", b.lower, b.upper, _STATIC, white, 'class="socket"'))
+    return "\n      ".join(lines)
+
+
+# --------------------------------------------------------------------------------------------------
+# tool: sensor -> holder -> plug, in the plug frame (x along the pins, away from the tips)
+def _tool_xml(config: ModelConfig) -> str:
+    pin_x = config.pin_length
+    housing_x = pin_x + _HOUSING_LENGTH
+    holder_x = housing_x + _HOLDER_LENGTH
+    sensor_x = holder_x + _SENSOR_HALF
+    pins = []
+    for i, tip in enumerate(PLUG_TIPS):
+        pos = tip + [0.5 * pin_x, 0, 0]
+        pins.append(
+            f'<geom name="pin{i}" type="cylinder" pos="{_f(pos)}" zaxis="1 0 0" '
+            f'size="{config.pin_radius} {0.5 * pin_x}" {_PLUG} class="plug" rgba="0.85 0.7 0.2 1" mass="0.004"/>')
+    housing_centre_z = 0.5 * (PLUG_TIPS[:, 2].max() + PLUG_TIPS[:, 2].min())
+    return f"""
+        <site name="plug" pos="0 0 0" size="0.003" rgba="1 0 0 1" group="2"/>
+        {''.join(pins)}
+        <geom name="housing" type="box" pos="{_f([pin_x + 0.5 * _HOUSING_LENGTH, 0, housing_centre_z])}"
+              size="{_f([0.5 * _HOUSING_LENGTH, _HOUSING_HALF_Y, _HOUSING_HALF_Z])}" {_PLUG} class="plug"
+              rgba="0.15 0.15 0.15 1" mass="0.05"/>
+        <geom name="holder" type="cylinder" pos="{_f([housing_x + 0.5 * _HOLDER_LENGTH, 0, 0])}" zaxis="1 0 0"
+              size="0.02 {0.5 * _HOLDER_LENGTH}" {_PLUG} class="plug" rgba="0.2 0.35 0.8 1" mass="0.15"/>
+        <geom name="sensor_tool_half" type="cylinder" pos="{_f([holder_x + 0.5 * _SENSOR_HALF, 0, 0])}"
+              zaxis="1 0 0" size="0.0125 {0.5 * _SENSOR_HALF}" {_VISUAL} rgba="0.7 0.7 0.7 1" mass="0.03"/>
+        <site name="ft_sensor" pos="{_f([sensor_x, 0, 0])}" size="0.004" rgba="0 1 0 1" group="2"/>"""
+
+
+def tool_length(config: ModelConfig) -> float:
+    """Distance from the pin tips to the sensing plane of the F/T sensor, m."""
+    return config.pin_length + _HOUSING_LENGTH + _HOLDER_LENGTH + _SENSOR_HALF
+
+
+# --------------------------------------------------------------------------------------------------
+def _arm_xml(config: ModelConfig) -> str:
+    """The LWR4 chain (bodies link1..link7) with the tool on the flange."""
+    # Physical extent of each link's capsule in its own body frame (before its joint's rotation):
+    # DH link i is moved by joint i; links 2, 4, 6 (d = 0) carry the first half of the next segment.
+    segments = {
+        1: ((0, 0, _BASE_HEIGHT), (0, 0, DH_D[0])),
+        2: ((0, 0, 0), (0, DH_D[2] / 2, 0)),  # upper arm lies along +y of link 2's frame
+        3: ((0, 0, DH_D[2] / 2), (0, 0, DH_D[2])),
+        4: ((0, 0, 0), (0, -DH_D[4] / 2, 0)),  # forearm along −y of link 4's frame
+        5: ((0, 0, DH_D[4] / 2), (0, 0, DH_D[4])),
+        6: ((0, 0, -0.03), (0, 0, 0.03)),  # wrist housing around joint A6
+        7: ((0, 0, 0), (0, 0, DH_D[6] - _SENSOR_HALF)),
+    }
+    xml, close = [], []
+    for i in range(1, 8):
+        if i == 1:
+            pos, quat = np.zeros(3), np.array([1.0, 0, 0, 0])
+        else:
+            pos, quat = np.array([0, 0, DH_D[i - 2]]), _quat_x(DH_ALPHA[i - 2])
+        p0, p1 = np.array(segments[i][0], float), np.array(segments[i][1], float)
+        length = float(np.linalg.norm(p1 - p0))
+        axis = int(np.argmax(np.abs(p1 - p0)))
+        mass = LINK_MASSES[i - 1]
+        radius = _LINK_RADII[i - 1]
+        inertia = _cylinder_inertia(mass, radius, max(length, 2 * radius), axis)
+        limit = math.degrees(JOINT_LIMITS[i - 1])
+        xml.append(f"""
+      <body name="link{i}" pos="{_f(pos)}" quat="{_f(quat)}">
+        <inertial pos="{_f((p0 + p1) / 2)}" mass="{mass}" diaginertia="{_f(inertia)}"/>
+        <joint name="A{i}" type="hinge" axis="0 0 1" range="{-limit:.4f} {limit:.4f}" limited="true"
+               armature="{_ARMATURE[i - 1]}" damping="{_DAMPING[i - 1]}"/>
+        <geom name="link{i}_geom" type="capsule" fromto="{_f(p0)} {_f(p1)}" size="{radius}" {_ARM}
+              rgba="{'0.95 0.55 0.1 1' if i % 2 else '0.9 0.9 0.9 1'}" mass="0"/>""")
+        close.append("      </body>")
+    # flange (frame 7): sensor's robot half on link 7; the tool body from the sensing plane on.
+    # Plug frame in flange coordinates: x = −z7 (pins point along +z7), y = y7, z = x7 : Ry(+90°).
+    flange_to_plug = DH_D[6] - _SENSOR_HALF + tool_length(config)
+    xml.append(f"""
+        <geom name="sensor_robot_half" type="cylinder" pos="0 0 {DH_D[6] - 0.5 * _SENSOR_HALF}"
+              size="0.0125 {0.5 * _SENSOR_HALF}" {_VISUAL} rgba="0.7 0.7 0.7 1" mass="0"/>
+        <body name="tool" pos="0 0 {flange_to_plug:.6g}" quat="{_f([math.sqrt(0.5), 0, math.sqrt(0.5), 0])}">
+          {_tool_xml(config)}
+        </body>""")
+    return "".join(xml) + "\n" + "\n".join(reversed(close))
+
+
+def _hand_xml(config: ModelConfig) -> str:
+    """A free "hand" body holding the sensor, holder and plug (the simulated teacher's hand)."""
+    length = tool_length(config)
+    return f"""
+    <body name="hand" pos="0.1 0 0">
+      <freejoint name="hand_free"/>
+      <inertial pos="{length + 0.03:.6g} 0 0" mass="{config.hand_mass}" diaginertia="0.004 0.004 0.004"/>
+      <geom name="handle" type="capsule" fromto="{length:.6g} 0 0 {length + 0.09:.6g} 0 0" size="0.018"
+            {_VISUAL} rgba="0.85 0.65 0.5 1" mass="0"/>
+      <body name="tool" pos="0 0 0">
+        {_tool_xml(config)}
+      </body>
+    </body>"""
+
+
+def build_mjcf(world: World | str = "A", mode: Literal["arm", "handheld"] = "arm",
+               config: ModelConfig | None = None) -> str:
+    """The MJCF (XML string) of the robot or the hand-held plug in front of ``world``.
+
+    Parameters
+    ----------
+    world : World or {"A", "B", "C"}
+        The wall and socket (a socket name means ``World.default(name)``).
+    mode : {"arm", "handheld"}
+        The LWR4 holding the plug, or a free hand-held plug (teachers).
+    config : ModelConfig, optional
+
+    Returns
+    -------
+    str
+        MJCF XML; load it with :func:`load_model`.
+
+    Raises
+    ------
+    ValueError
+        Unknown socket name or mode.
+    """
+    world = _as_world(world)
+    if mode not in ("arm", "handheld"):
+        raise ValueError(f"mode must be 'arm' or 'handheld', got {mode!r}")
+    config = config or ModelConfig()
+    wall = world.wall
+    base = np.asarray(config.base_position, float)
+    yaw = config.base_yaw
+    floor_z = wall.lower[2] - 0.3 if mode == "handheld" else base[2]
+    if mode == "arm":
+        robot = f"""
+    <body name="base" pos="{_f(base)}" quat="{_f([math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)])}">
+      <geom name="base_geom" type="cylinder" pos="0 0 {_BASE_HEIGHT / 2}" size="0.08 {_BASE_HEIGHT / 2}"
+            {_VISUAL} rgba="0.95 0.55 0.1 1"/>
+      {_arm_xml(config)}
+    </body>"""
+        actuators = "\n    ".join(
+            f'<motor name="tau{i + 1}" joint="A{i + 1}" gear="1" ctrllimited="true" '
+            f'ctrlrange="{-TORQUE_LIMITS[i]} {TORQUE_LIMITS[i]}"/>' for i in range(7))
+        sensors_joint = "\n    ".join(f'<jointpos name="q{i + 1}" joint="A{i + 1}"/>' for i in range(7))
+    else:
+        robot = _hand_xml(config)
+        actuators = ""
+        sensors_joint = ""
+    solref = _f(config.contact_solref)
+    wall_centre = 0.5 * (wall.lower + wall.upper)
+    wall_half = 0.5 * (wall.upper - wall.lower)
+    return f"""<mujoco model="pbdpomdp_kuka_{mode}_{world.socket}">
+  <compiler angle="degree" autolimits="true" inertiafromgeom="auto"/>
+  <option timestep="{config.timestep}" integrator="implicitfast" cone="elliptic" gravity="0 0 -9.81"/>
+  <size memory="4M"/>
+  <visual>
+    <global offwidth="1280" offheight="960"/>
+    <quality shadowsize="2048"/>
+  </visual>
+  <default>
+    <geom margin="0" gap="0" solref="{solref}" solimp="{_f(config.contact_solimp)}" friction="{config.friction} 0.005 0.0001" condim="3"/>
+    <default class="socket"/>
+    <default class="plug"/>
+  </default>
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.3 0.32 0.35" rgb2="0.25 0.27 0.3"
+             width="256" height="256"/>
+    <material name="floor" texture="grid" texrepeat="8 8"/>
+  </asset>
+  <worldbody>
+    <light name="key" pos="1.2 0.6 1.0" dir="-1 -0.5 -0.8" diffuse="0.8 0.8 0.8"/>
+    <light name="fill" pos="0.8 -0.8 0.5" dir="-0.6 0.8 -0.3" diffuse="0.4 0.4 0.4"/>
+    <camera name="side" pos="0.45 -0.75 0.15" xyaxes="0.857 0.515 0 -0.06 0.1 0.993"/>
+    <camera name="front" pos="0.55 0 0.05" xyaxes="0 1 0 -0.09 0 1"/>
+    <camera name="close" pos="0.22 -0.16 0.08" xyaxes="0.6 0.8 0 -0.2 0.15 0.968"/>
+    <geom name="floor" type="plane" pos="0.5 0 {floor_z:.4f}" size="1.5 1.5 0.05" material="floor" {_VISUAL}/>
+    <geom name="wall" type="box" pos="{_f(wall_centre)}" size="{_f(wall_half)}" {_STATIC}
+          rgba="0.72 0.55 0.36 1"/>
+      {_socket_xml(world, config)}
+    {robot}
+  </worldbody>
+  <actuator>
+    {actuators}
+  </actuator>
+  <sensor>
+    <force name="ft_force" site="ft_sensor"/>
+    <torque name="ft_torque" site="ft_sensor"/>
+    {sensors_joint}
+  </sensor>
+</mujoco>
+"""
+
+
+def _as_world(world: World | str) -> World:
+    if isinstance(world, World):
+        return world
+    if isinstance(world, str):
+        return World.default(world)  # raises ValueError naming the socket
+    raise ValueError(f"world must be a World or a socket name, got {type(world).__name__}")
+
+
+def load_model(xml: str, source: str = "<generated MJCF>") -> mujoco.MjModel:
+    """Compile MJCF text into an ``MjModel``.
+
+    Raises
+    ------
+    ValueError
+        If MuJoCo fails to compile the model; the message names ``source`` and MuJoCo's error.
+    """
+    try:
+        return mujoco.MjModel.from_xml_string(xml)
+    except Exception as error:  # mujoco raises ValueError with the parser's message
+        raise ValueError(f"model {source} failed to load: {error}") from error
