@@ -26,6 +26,8 @@ from typing import Literal
 
 import numpy as np
 
+from pbdpomdp import _world_kernels as _wk
+
 __all__ = [
     "Box",
     "ContactFeature",
@@ -277,7 +279,14 @@ class World:
         return array[:, None, :] + PLUG_TIPS[None, :, :]
 
     def is_free(self, positions: np.ndarray) -> np.ndarray | bool:
-        """Whether no tip of a plug centred at ``positions`` is strictly inside a solid."""
+        """Whether no tip of a plug centred at ``positions`` (3,) or (N, 3) is strictly inside a solid."""
+        array, single = _as_points(positions, "positions")
+        lower, upper = self._corners("solids")
+        free = _wk.free_mask(array, PLUG_TIPS, lower, upper)
+        return bool(free[0]) if single else free
+
+    def is_free_numpy(self, positions: np.ndarray) -> np.ndarray | bool:
+        """NumPy twin of :meth:`is_free` (same result, whole-array operations)."""
         array, single = _as_points(positions, "positions")
         free = np.ones(len(array), dtype=bool)
         for start in range(0, len(array), _CHUNK):
@@ -303,11 +312,11 @@ class World:
         -------
         int or (N,) int64 array
         """
-        return self._feature(positions, self.solids, band)
+        return self._feature(positions, "solids", band)
 
     def socket_contact(self, positions: np.ndarray, band: float | None = None) -> np.ndarray | bool:
         """Whether the plug touches the socket (its edges or its face): the end of the search phase."""
-        feature = self._feature(positions, self.socket_boxes, band)
+        feature = self._feature(positions, "socket", band)
         return feature != 0 if np.ndim(feature) else bool(feature)
 
     def is_connected(self, position: np.ndarray, depth_tolerance: float | None = None) -> bool:
@@ -319,17 +328,16 @@ class World:
         at_face = abs(array[0, 0] - self.socket_face_x) <= tolerance
         return bool(at_face and np.all(lateral <= HOLE_RADIUS))
 
-    def _feature(self, positions: np.ndarray, boxes: tuple[Box, ...], band: float | None) -> np.ndarray | int:
+    def contact_feature_numpy(self, positions: np.ndarray, band: float | None = None) -> np.ndarray | int:
+        """NumPy twin of :meth:`contact_feature` (same result, whole-array operations)."""
         array, single = _as_points(positions, "positions")
-        band = self.contact_distance if band is None else float(band)
-        if not (np.isfinite(band) and band > 0):
-            raise ValueError(f"band must be positive, got {band}")
+        band = self._check_band(band)
         codes = np.zeros(len(array), dtype=np.int64)
         for start in range(0, len(array), _CHUNK):
             tips = array[start:start + _CHUNK, None, :] + PLUG_TIPS[None]
             x, y, z = tips[..., 0], tips[..., 1], tips[..., 2]
             bits = np.zeros(tips.shape[:2], dtype=np.int64)
-            for box in boxes:
+            for box in self.solids:
                 (lx, ly, lz), (ux, uy, uz) = box.lower, box.upper
                 over_y = (y >= ly) & (y <= uy)
                 over_z = (z >= lz) & (z <= uz)
@@ -348,6 +356,27 @@ class World:
                 bits |= np.where(side & (gap >= 0) & (gap <= band), ContactFeature.EDGE_NEG_Z, 0)
             codes[start:start + _CHUNK] = np.bitwise_or.reduce(bits, axis=1)
         return int(codes[0]) if single else codes
+
+    def _feature(self, positions: np.ndarray, which: str, band: float | None) -> np.ndarray | int:
+        array, single = _as_points(positions, "positions")
+        band = self._check_band(band)
+        lower, upper = self._corners(which)
+        codes = _wk.contact_codes(array, PLUG_TIPS, lower, upper, band)
+        return int(codes[0]) if single else codes
+
+    def _check_band(self, band: float | None) -> float:
+        band = self.contact_distance if band is None else float(band)
+        if not (np.isfinite(band) and band > 0):
+            raise ValueError(f"band must be positive, got {band}")
+        return band
+
+    def _corners(self, which: str) -> tuple[np.ndarray, np.ndarray]:
+        """Corner arrays (B, 3) of the "solids" or the "socket" boxes, cached (the world is immutable)."""
+        cache = self.__dict__.setdefault("_corner_cache", {})
+        if which not in cache:
+            boxes = self.solids if which == "solids" else self.socket_boxes
+            cache[which] = (np.array([b.lower for b in boxes]), np.array([b.upper for b in boxes]))
+        return cache[which]
 
 
 def _as_wrenches(wrench: np.ndarray) -> tuple[np.ndarray, bool]:

@@ -92,3 +92,14 @@ def test_feature_from_wrench_thresholds():
         feature_from_wrench([1.0, 2.0])
     with pytest.raises(ValueError, match="wrench"):
         feature_from_wrench([np.inf, 0, 0, 0, 0, 0])
+
+
+def test_kernels_agree_with_numpy_twins():
+    rng = np.random.default_rng(1)
+    for kind in ("A", "B", "C"):
+        world = World.default(kind).with_socket_at(0.1, -0.05)
+        points = rng.uniform([-0.01, -0.05, -0.15], [0.07, 0.25, 0.05], size=(20_000, 3))
+        for band in (0.001, 0.005, 0.01):
+            np.testing.assert_array_equal(world.contact_feature(points, band=band),
+                                          world.contact_feature_numpy(points, band=band))
+        np.testing.assert_array_equal(world.is_free(points), world.is_free_numpy(points))
