@@ -48,9 +48,11 @@ def shift_blocked(src, dst, free, blocked, di, dj, dk, bbox):
 
     ``blocked[c]`` is 1 where the cell c + (di, dj, dk) is solid or off the grid (the mass of c stays).
     ``dst`` is written over ``bbox`` grown by one cell; ``src`` must be zero on solid cells.
+    Returns the mass that was blocked.
     """
     nx, ny, nz = src.shape
     region = expand_bbox(bbox, np.array([nx, ny, nz]), 1)
+    held = 0.0
     for i in range(region[0], region[1]):
         si = i - di
         for j in range(region[2], region[3]):
@@ -60,7 +62,10 @@ def shift_blocked(src, dst, free, blocked, di, dj, dk, bbox):
                 arriving = 0.0
                 if 0 <= si < nx and 0 <= sj < ny and 0 <= sk < nz:
                     arriving = src[si, sj, sk] * free[i, j, k]
-                dst[i, j, k] = arriving + src[i, j, k] * blocked[i, j, k]
+                kept = src[i, j, k] * blocked[i, j, k]
+                held += kept
+                dst[i, j, k] = arriving + kept
+    return held
 
 
 def shift_blocked_numpy(src, dst, free, blocked, di, dj, dk, bbox):
@@ -77,6 +82,7 @@ def shift_blocked_numpy(src, dst, free, blocked, di, dj, dk, bbox):
     mass = src[tuple(index.T)]
     np.add.at(dst, tuple(target[valid].T), mass[valid])
     np.add.at(dst, tuple(index[~valid].T), mass[~valid])
+    return float(mass[~valid].sum())
 
 
 def expand_bbox_numpy(bbox, shape, pad):

@@ -6,7 +6,10 @@ the whole density. Recursion, per measured velocity ẋ_t and feature ỹ_t:
 * predict — the displacement ẋ_t dt is added to o exactly; whenever o leaves [−½, ½) on an axis the
   masses move one whole cell along it (a cell whose target is solid or off the grid keeps its mass:
   the plug is stopped by the surface). So the shift is sub-cell and carried, not rounded away, and
-  moving never smears the density (no numerical diffusion). The motion noise N(0, q‖ẋ dt‖ I) of
+  moving never smears the density (no numerical diffusion). Mass stopped by a surface sits at that
+  surface: when most of it is held by a shift, the offset stays on the cell boundary instead of
+  wrapping a cell beyond; and a new contact puts the offset along the contact normal where the
+  touched surface cuts the most likely cell (a contact means the plug is at the surface). The motion noise N(0, q‖ẋ dt‖ I) of
   :class:`~pbdpomdp.estimation.models.MotionModel` is accumulated and applied as 7-point diffusion
   passes (variance 2a cells² per axis each, blocked by solids) once the pending variance reaches
   ``noise_batch`` cells²; until then it is added to the belief's covariance, so beliefs never miss it.
@@ -17,8 +20,8 @@ the whole density. Recursion, per measured velocity ẋ_t and feature ỹ_t:
   plug has moved ``measurement_length`` (default half a cell) carries no new information and is
   skipped (log evidence 0); a changed feature is always applied.
   When no cell holding mass explains ỹ (their prior mass is below ``recover_threshold``), the filter
-  recovers: it widens the density by diffusion (``recovery_std``, doubling) until some mass explains
-  ỹ, else restarts from the cells that explain ỹ; each recovery is logged and counted.
+  recovers: it widens the density by diffusion (``recovery_std``, doubling) until 1 % of the mass
+  explains ỹ, else restarts from the cells that explain ỹ; each recovery is logged and counted.
 * optional active region — with ``active_threshold`` τ > 0 the work is limited to the bounding box of
   the cells holding at least τ, and the mass outside it (every such cell holds less than τ) is dropped;
   with τ = 1e-13 at most 2.5e-8 per update on the standard grid. The authors cropped their grid alike.
@@ -29,6 +32,7 @@ import logging
 from typing import Literal
 
 import numpy as np
+from scipy import ndimage
 
 from pbdpomdp.estimation import _kernels as K
 from pbdpomdp.estimation.base import Belief, Grid, check_dt, check_feature, check_velocity
@@ -44,6 +48,10 @@ log = logging.getLogger(__name__)
 ACTIVE_THRESHOLD = 1e-13
 _MAX_PASS_VARIANCE = 0.25  # cells² per diffusion pass (a = 1/8), inside the positivity bound a ≤ 1/6
 _STEPS = ((1, 0, 0), (0, 1, 0), (0, 0, 1))
+_RECOVERY_TARGET = 0.01  # prior mass that must explain a measurement after a recovery's spreading
+_PRESSED_OFFSET = 0.5 - 1e-9  # |offset| of mass pressed against a surface at its cell's boundary
+# Contact bits -> (axis, side of the obstacle): the plug is pressed against a face on that side.
+_CONTACT_SIDES = ((1, 0, -1), (2, 1, +1), (4, 1, -1), (8, 2, +1), (16, 2, -1))
 
 
 class PointMassFilter:
@@ -115,6 +123,7 @@ class PointMassFilter:
         self.recover_threshold = float(recover_threshold)
         self.recovery_std = float(recovery_std)
         self._pdf: np.ndarray | None = None
+        self._pressed = np.zeros((3, 2), dtype=bool)
         self._cached = None  # belief of the masses at zero offset, until they change
 
     # -- protocol -----------------------------------------------------------------------------
@@ -145,6 +154,7 @@ class PointMassFilter:
         self._pdf = np.ascontiguousarray(pdf / pdf.sum())
         self._buffer = np.zeros_like(self._pdf)
         self._offset = np.zeros(3)  # cells
+        self._pressed = np.zeros((3, 2), dtype=bool)  # [axis, side −/+]: mass held by a surface
         self._pending = 0.0  # cells², per axis
         self.bbox_ = full_bbox(self.grid)
         self.dropped_mass_ = 0.0
@@ -165,12 +175,15 @@ class PointMassFilter:
         self._travel += float(np.linalg.norm(displacement))
         self._pending += self.motion.variance(displacement) / res**2
         for axis in range(3):
-            while self._offset[axis] >= 0.5:
-                self._shift(axis, +1)
-                self._offset[axis] -= 1.0
-            while self._offset[axis] < -0.5:
-                self._shift(axis, -1)
-                self._offset[axis] += 1.0
+            for sign in (+1, -1):
+                while (self._offset[axis] >= 0.5) if sign > 0 else (self._offset[axis] < -0.5):
+                    if self._pressed[axis, (sign + 1) // 2] or self._shift(axis, sign) > 0.5:
+                        # Most of the mass is pressed against a surface and did not move: it stays at
+                        # the surface (the cell's boundary), rather than a cell beyond it.
+                        self._pressed[axis, (sign + 1) // 2] = True
+                        self._offset[axis] = sign * _PRESSED_OFFSET
+                        break
+                    self._offset[axis] -= sign
         if self._pending > 0 and self._pending >= self.noise_batch:
             self._diffuse(self._pending)
             self._pending = 0.0
@@ -183,6 +196,7 @@ class PointMassFilter:
             # The same reading from (almost) the same place is the same information: skip it.
             self.log_evidence_ = 0.0
             return 0.0
+        changed = feature != self._last_feature
         self._last_feature = feature
         self._travel = 0.0
         likelihood = self.cells_.for_feature(feature)
@@ -194,6 +208,8 @@ class PointMassFilter:
         else:
             log_evidence = float(np.log(total))
         self._normalise(total)
+        if changed and feature:
+            self._anchor(feature)
         self.log_evidence_ = log_evidence
         return log_evidence
 
@@ -240,7 +256,7 @@ class PointMassFilter:
 
     def _normalise(self, total: float) -> None:
         """Scale the pdf to sum 1 and, with an active region, crop it (both buffers stay zero outside)."""
-        self._cached = None
+        self._changed()
         crop = self.active_threshold > 0
         old = self.bbox_
         self.bbox_, dropped = K.scale_crop(self._pdf, 1.0 / total, self.active_threshold, crop, old)
@@ -253,17 +269,52 @@ class PointMassFilter:
         if self.active_threshold > 0:
             self.bbox_ = K.expand_bbox(self.bbox_, np.array(self.grid.shape), pad)
 
-    def _shift(self, axis: int, sign: int) -> None:
+    def _shift(self, axis: int, sign: int) -> float:
+        """Move the masses one cell along ``axis``; returns the fraction that was blocked."""
         di, dj, dk = (sign * s for s in _STEPS[axis])
         blocked = self.cells_.blocked[axis, 1 if sign > 0 else 0]
-        K.shift_blocked(self._pdf, self._buffer, self.cells_.free, blocked, di, dj, dk, self.bbox_)
-        self._cached = None
+        held = K.shift_blocked(self._pdf, self._buffer, self.cells_.free, blocked, di, dj, dk, self.bbox_)
+        self._changed()
         self._pdf, self._buffer = self._buffer, self._pdf
         self._grow(1)
+        return held
+
+    def _changed(self) -> None:
+        """The masses moved or were reweighted: the cached belief and the pressed state are stale."""
+        self._cached = None
+        self._pressed[...] = False
+
+    def _anchor(self, feature: int) -> None:
+        """Put the sub-cell offset on the surfaces a contact says the plug is pressed against.
+
+        A contact means the plug is at a surface, so the offset along its normal is set to where that
+        surface cuts the most likely cell (found by bisection on the world's free space).
+        """
+        index = K.map_index(self._pdf, self.bbox_, 1e-9)
+        centre = self.grid.position_of(index)
+        res = self.grid.resolution
+        for bit, axis, side in _CONTACT_SIDES:
+            if not feature & bit:
+                continue
+            probe = centre.copy()
+            probe[axis] += side * res
+            if self.world.is_free(probe):
+                continue  # no surface within a cell: leave the offset as it is
+            free_t, blocked_t = 0.0, 1.0
+            for _ in range(24):
+                mid = 0.5 * (free_t + blocked_t)
+                trial = centre.copy()
+                trial[axis] += side * mid * res
+                if self.world.is_free(trial):
+                    free_t = mid
+                else:
+                    blocked_t = mid
+            self._offset[axis] = float(np.clip(side * free_t, -_PRESSED_OFFSET, _PRESSED_OFFSET))
+            self._pressed[axis, (side + 1) // 2] = True
 
     def _diffuse(self, variance: float) -> None:
         """Apply isotropic diffusion of ``variance`` cells² per axis as 3-tap passes."""
-        self._cached = None
+        self._changed()
         passes = int(np.ceil(variance / _MAX_PASS_VARIANCE))
         a = variance / (2.0 * passes)
         for _ in range(passes):
@@ -284,9 +335,13 @@ class PointMassFilter:
         std = self.recovery_std
         diagonal = float(np.linalg.norm(self.grid.upper - self.grid.lower))
         while std <= diagonal:
-            self._diffuse((std / res) ** 2)
+            # A wide Gaussian blur (not blocked by solids, which are then emptied): a rare, coarse step.
+            self._pdf[...] = ndimage.gaussian_filter(prior, std / res, mode="constant", truncate=3.0)
+            self._pdf *= self.cells_.free
+            self.bbox_ = full_bbox(self.grid)
+            self._changed()
             total, explained = K.multiply_total(self._pdf, likelihood, explain_level, self.bbox_)
-            if explained >= self.recover_threshold:
+            if explained >= _RECOVERY_TARGET:
                 log.warning("feature %d unexplained by the belief: recovered by spreading it by %.3f m", feature, std)
                 return total
             self._restore(prior, prior_bbox)

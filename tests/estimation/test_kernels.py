@@ -31,9 +31,10 @@ def test_shift_matches_twin_and_conserves_mass(case, step):
     pdf, free, bbox, _ = case
     blocked = K.blocked_neighbours(free, *step)
     a, b = np.zeros_like(pdf), np.zeros_like(pdf)
-    K.shift_blocked(pdf, a, free, blocked, *step, bbox)
-    K.shift_blocked_numpy(pdf, b, free, blocked, *step, bbox)
+    held_a = K.shift_blocked(pdf, a, free, blocked, *step, bbox)
+    held_b = K.shift_blocked_numpy(pdf, b, free, blocked, *step, bbox)
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-10)
+    assert abs(held_a - held_b) < 1e-10
     assert abs(a.sum() - pdf.sum()) < 1e-10
     assert np.all(a[~free] == 0.0)
 
