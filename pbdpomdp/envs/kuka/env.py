@@ -148,6 +148,9 @@ class SocketPhysics(dm_mujoco.Physics):
             self._substep(None)
             readings.append(loop.sensor.raw(data))
         loop.sensor.tare(np.asarray(readings[_TARE_STEPS // 2:]))
+        if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(loop.sensor.bias_))):
+            self._fail("non-finite state while settling at the start")
+            return
         loop.reset(data, rotation)
         loop.update_projector()
         data.time = 0.0
@@ -269,6 +272,7 @@ class SocketTask(control.Task):
         self.connection_depth = float(connection_depth)
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         self._next_start: np.ndarray | None = None
+        self._connected = False
         self.start_: np.ndarray | None = None
 
     def default_start(self, world: World) -> np.ndarray:
@@ -296,12 +300,13 @@ class SocketTask(control.Task):
             raise ValueError(f"start {start.tolist()} must be in front of the wall (x > 2 mm) to tare the sensor")
         self.start_ = start
         physics.place(start)
+        self.after_step(physics)
 
     def before_step(self, action: np.ndarray, physics: SocketPhysics) -> None:
         physics.command[:] = validate_action(action)
 
     def after_step(self, physics: SocketPhysics) -> None:
-        pass
+        self._connected = physics.failure_ is None and physics.is_connected(self.connection_depth)
 
     def get_observation(self, physics: SocketPhysics) -> collections.OrderedDict:
         velocity, angular, wrench = physics.measurement()
@@ -312,17 +317,15 @@ class SocketTask(control.Task):
         obs["feature"] = int(feature_from_wrench(wrench))
         obs["true_position"] = physics.plug_position()
         obs["socket_edge"] = physics.touches_socket()
-        obs["connected"] = physics.failure_ is None and physics.is_connected(self.connection_depth)
-        obs["time"] = float(physics.data.time)
+        obs["connected"] = self._connected
+        obs["time"] = round(float(physics.data.time), 9)
         return obs
 
     def get_reward(self, physics: SocketPhysics) -> float:
-        return 100.0 if physics.failure_ is None and physics.is_connected(self.connection_depth) else 0.0
+        return 100.0 if self._connected else 0.0
 
     def get_termination(self, physics: SocketPhysics) -> float | None:
-        if physics.failure_ is not None:
-            return 0.0
-        if physics.is_connected(self.connection_depth):
+        if physics.failure_ is not None or self._connected:
             return 0.0
         return None
 

@@ -102,6 +102,12 @@ class ModelConfig:
         Physics time step, s (the 1 kHz torque loop).
     contact_solref : tuple
         (time constant s, damping ratio) of the plug's contacts; the time constant must be ≥ 2 timesteps.
+    contact_solimp : tuple, optional
+        MuJoCo impedance (d_min, d_max, width m) of the contacts. MuJoCo's soft contacts are
+        mass-normalised, so the heavy arm (about 13 kg at the tip) needs a softer setting than the
+        hand for the same compliance: default (0.1, 0.9, 0.001) on the arm, (0.45, 0.9, 0.0005) in
+        hand-held mode, i.e. about 0.1 mm of penetration at 3 N. Stiffer contacts make the pins
+        chatter while sliding with friction (sub-micron penetration is lost to the step's motion).
     hand_mass : float
         Mass of the teacher's hand body in hand-held mode (behind the sensor, so it is not sensed), kg.
     """
@@ -114,7 +120,7 @@ class ModelConfig:
     base_yaw: float = 0.0
     timestep: float = 0.001
     contact_solref: tuple[float, float] = (0.02, 1.0)
-    contact_solimp: tuple[float, float, float] = (0.1, 0.9, 0.001)
+    contact_solimp: tuple[float, float, float] | None = None
     hand_mass: float = 1.0
 
     def __post_init__(self) -> None:
@@ -132,6 +138,12 @@ class ModelConfig:
         if len(self.contact_solref) != 2 or self.contact_solref[0] < 2 * self.timestep:
             raise ValueError(
                 f"ModelConfig.contact_solref time constant must be >= 2 timesteps, got {self.contact_solref!r}")
+
+    def solimp(self, mode: str) -> tuple[float, float, float]:
+        """The contact impedance used for ``mode`` ("arm" or "handheld")."""
+        if self.contact_solimp is not None:
+            return tuple(self.contact_solimp)
+        return (0.1, 0.9, 0.001) if mode == "arm" else (0.45, 0.9, 0.0005)
 
     @property
     def clearance(self) -> float:
@@ -153,6 +165,16 @@ def _box(name: str, lower, upper, cls: str, rgba: str, extra: str = "") -> str:
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
     return (f'<geom name="{name}" type="box" pos="{_f((lower + upper) / 2)}" size="{_f((upper - lower) / 2)}" '
             f'{cls} rgba="{rgba}" {extra}/>')
+
+
+def _camera(name: str, pos, target) -> str:
+    """A fixed camera at ``pos`` looking at ``target`` (world frame), z up."""
+    pos, target = np.asarray(pos, float), np.asarray(target, float)
+    forward = (target - pos) / np.linalg.norm(target - pos)
+    x_axis = np.cross(forward, [0.0, 0.0, 1.0])
+    x_axis /= np.linalg.norm(x_axis)
+    y_axis = np.cross(x_axis, forward)
+    return f'<camera name="{name}" pos="{_f(pos)}" xyaxes="{_f(x_axis)} {_f(y_axis)}" fovy="45"/>'
 
 
 def _cylinder_inertia(mass: float, radius: float, length: float, axis: int) -> np.ndarray:
@@ -445,6 +467,7 @@ def build_mjcf(world: World | str = "A", mode: Literal["arm", "handheld"] = "arm
         actuators = ""
         sensors_joint = ""
     solref = _f(config.contact_solref)
+    sc = np.asarray(world.socket_position, float)
     wall_centre = 0.5 * (wall.lower + wall.upper)
     wall_half = 0.5 * (wall.upper - wall.lower)
     return f"""<mujoco model="pbdpomdp_kuka_{mode}_{world.socket}">
@@ -456,7 +479,7 @@ def build_mjcf(world: World | str = "A", mode: Literal["arm", "handheld"] = "arm
     <quality shadowsize="2048"/>
   </visual>
   <default>
-    <geom margin="0" gap="0" solref="{solref}" solimp="{_f(config.contact_solimp)}" friction="{config.friction} 0.005 0.0001" condim="3"/>
+    <geom margin="0" gap="0" solref="{solref}" solimp="{_f(config.solimp(mode))}" friction="{config.friction} 0.005 0.0001" condim="3"/>
     <default class="socket"/>
     <default class="plug"/>
   </default>
@@ -468,9 +491,9 @@ def build_mjcf(world: World | str = "A", mode: Literal["arm", "handheld"] = "arm
   <worldbody>
     <light name="key" pos="1.2 0.6 1.0" dir="-1 -0.5 -0.8" diffuse="0.8 0.8 0.8"/>
     <light name="fill" pos="0.8 -0.8 0.5" dir="-0.6 0.8 -0.3" diffuse="0.4 0.4 0.4"/>
-    <camera name="side" pos="0.45 -0.75 0.15" xyaxes="0.857 0.515 0 -0.06 0.1 0.993"/>
-    <camera name="front" pos="0.55 0 0.05" xyaxes="0 1 0 -0.09 0 1"/>
-    <camera name="close" pos="0.22 -0.16 0.08" xyaxes="0.6 0.8 0 -0.2 0.15 0.968"/>
+    {_camera("side", sc + [0.55, -1.1, 0.35], sc + [0.3, 0.0, -0.1])}
+    {_camera("front", sc + [0.45, -0.25, -0.25], sc + [0.0, 0.0, 0.0])}
+    {_camera("close", sc + [0.13, -0.17, -0.07], sc + [0.015, -0.02, 0.0])}
     <geom name="floor" type="plane" pos="0.5 0 {floor_z:.4f}" size="1.5 1.5 0.05" material="floor" {_VISUAL}/>
     <geom name="wall" type="box" pos="{_f(wall_centre)}" size="{_f(wall_half)}" {_STATIC}
           rgba="0.72 0.55 0.36 1"/>

@@ -1,0 +1,85 @@
+"""The generated MJCF: kinematics on the LWR4's DH parameters, limits, sockets with holes, load errors."""
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from pbdpomdp.envs.kuka.model import (DH_ALPHA, DH_D, JOINT_LIMITS, TORQUE_LIMITS, ModelConfig, build_mjcf,
+                                      hole_face_boxes, load_model)
+from pbdpomdp.world import HOLE_RADIUS, World
+
+
+def _dh_forward(q):
+    """Standard DH: T = prod Rz(q_i) Tz(d_i) Rx(alpha_i)."""
+    transform = np.eye(4)
+    for angle, d, alpha in zip(q, DH_D, DH_ALPHA):
+        c, s = math.cos(angle), math.sin(angle)
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        step = np.array([[c, -s * ca, s * sa, 0.0], [s, c * ca, -c * sa, 0.0], [0.0, sa, ca, d], [0, 0, 0, 1.0]])
+        transform = transform @ step
+    return transform
+
+
+def test_arm_follows_the_dh_kinematics():
+    config = ModelConfig()
+    model = load_model(build_mjcf("A", "arm", config))
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(3)
+    link7 = model.body("link7").id
+    for _ in range(5):
+        q = rng.uniform(-1, 1, 7) * np.asarray(JOINT_LIMITS) * 0.8
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        flange = data.xpos[link7] + data.xmat[link7].reshape(3, 3) @ np.array([0, 0, DH_D[6]])
+        expected = _dh_forward(q)
+        np.testing.assert_allclose(flange, np.asarray(config.base_position) + expected[:3, 3], atol=1e-9)
+        np.testing.assert_allclose(data.xmat[link7].reshape(3, 3), expected[:3, :3], atol=1e-9)
+
+
+def test_limits_masses_and_options():
+    model = load_model(build_mjcf("B"))
+    np.testing.assert_allclose(model.jnt_range[:, 1], JOINT_LIMITS, rtol=1e-6)
+    np.testing.assert_allclose(model.actuator_ctrlrange[:, 1], TORQUE_LIMITS)
+    assert np.all(model.dof_armature > 0) and np.all(model.dof_damping > 0)
+    assert 14.0 < model.body_subtreemass[model.body("base").id] < 19.0
+    assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    assert model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+    assert model.opt.timestep == pytest.approx(0.001)
+    colliding = model.geom_contype > 0
+    assert np.all(model.geom_margin[colliding] == 0) and np.all(model.geom_gap[colliding] == 0)
+
+
+@pytest.mark.parametrize("socket", ["A", "B", "C"])
+def test_hole_face_leaves_the_holes_open(socket):
+    world = World.default(socket)
+    boxes, bottoms = hole_face_boxes(world, 0.010)
+    assert np.all(bottoms < world.socket_face_x)
+    for hole in world.holes:
+        inside_hole = hole[1:] + np.array([[0, 0], [0.9, 0], [-0.9, 0], [0, 0.9], [0, -0.9]]) * HOLE_RADIUS
+        outside = hole[1:] + np.array([[1.2, 0], [-1.2, 0], [0, 1.2], [0, -1.2]]) * HOLE_RADIUS
+        x = world.socket_face_x - 0.002
+        for lo, hi in boxes:
+            for yz in inside_hole:
+                assert not np.all((np.r_[x, yz] > lo) & (np.r_[x, yz] < hi)), "a box covers a hole"
+        covered = [any(np.all((np.r_[x, yz] > lo) & (np.r_[x, yz] < hi)) for lo, hi in boxes) for yz in outside]
+        assert all(covered), "the face around a hole must be solid"
+
+
+@pytest.mark.parametrize("mode", ["arm", "handheld"])
+@pytest.mark.parametrize("socket", ["A", "B", "C"])
+def test_every_variant_compiles_with_the_sensor(socket, mode):
+    model = load_model(build_mjcf(socket, mode))
+    assert model.sensor("ft_force").dim[0] == 3 and model.sensor("ft_torque").dim[0] == 3
+    assert model.nv == (7 if mode == "arm" else 6)
+
+
+def test_bad_inputs_raise_value_errors():
+    with pytest.raises(ValueError, match="socket"):
+        build_mjcf("D")
+    with pytest.raises(ValueError, match="mode"):
+        build_mjcf("A", mode="robot")
+    with pytest.raises(ValueError, match="my_model.xml"):
+        load_model("<mujoco><worldbody><geom type='nonsense'/></worldbody></mujoco>", "my_model.xml")
+    with pytest.raises(ValueError, match="pin_radius"):
+        ModelConfig(pin_radius=0.003)

@@ -1,0 +1,119 @@
+"""Physics that can be trusted (issue 7): force regulation, holding still, no tunnelling, insertion."""
+import numpy as np
+import pytest
+
+from pbdpomdp.envs.kuka import HybridForceConfig, make_env
+from pbdpomdp.world import PLUG_TIPS
+
+ENVS = ["kuka-socket", "handheld-socket"]
+
+
+def _run(env, command, steps):
+    ts = None
+    for _ in range(steps):
+        ts = env.step(np.asarray(command, dtype=float))
+        if ts.last():
+            break
+    return ts
+
+
+@pytest.mark.parametrize("name", ENVS)
+def test_pressed_on_the_wall_the_sensed_normal_force_settles_at_3_newtons(name):
+    env = make_env(name, socket="A", seed=0, start=[0.02, -0.12, 0.05])
+    env.reset()
+    _run(env, [-0.02, 0.0, 0.0], 200)  # reach the wall; the hybrid law then holds x
+    forces = [env.step(np.array([-0.02, 0.0, 0.0])).observation["wrench"] for _ in range(100)]
+    forces = np.array(forces)
+    assert abs(forces[:, 0].mean() - 3.0) < 0.3
+    assert np.all(np.abs(forces[-20:, 0] - 3.0) < 0.3)
+    assert np.all(np.abs(forces[-20:, 1:3]) < 0.3)  # no lateral force when only pressing
+    assert env.step(np.zeros(3)).observation["feature"] == 1  # SURFACE, as h(phi) must read it
+    assert not env.failed
+
+
+def test_force_is_held_while_sliding_along_the_wall():
+    env = make_env("kuka-socket", socket="A", seed=1, start=[0.02, -0.15, 0.0])
+    env.reset()
+    _run(env, [-0.02, 0.0, 0.0], 150)
+    forces = np.array([env.step(np.array([0.0, 0.01, 0.0])).observation["wrench"] for _ in range(150)])[50:]
+    assert abs(forces[:, 0].mean() - 3.0) < 0.3
+    assert forces[:, 0].std() < 0.5
+    # kinetic friction (mu = 0.3 at 3 N) opposes the motion along +y
+    assert -1.2 < forces[:, 1].mean() < -0.5
+
+
+def test_arm_holds_still_under_gravity_compensation():
+    env = make_env("kuka-socket", socket="A", seed=2, start=[0.05, -0.1, 0.08])
+    first = env.reset().observation["true_position"]
+    speeds, positions = [], []
+    for _ in range(200):  # 2 s, no command
+        ts = env.step(np.zeros(6))
+        positions.append(ts.observation["true_position"])
+        speeds.append(np.linalg.norm(env.physics.step_twist_[:3]))
+    assert np.max(np.linalg.norm(np.array(positions) - first, axis=1)) < 5e-4
+    assert max(speeds[-50:]) < 1e-3
+    q = env.physics.data.qpos[:7]
+    assert np.all(np.abs(env.physics.data.ctrl) <= env.physics.model.actuator_ctrlrange[:, 1] + 1e-9)
+    assert not env.physics.saturated_ and np.all(np.isfinite(q))
+
+
+def _tip_depths(env):
+    """Largest depth (m) of any pin tip inside any solid box of the World."""
+    tips = env.physics.tip_positions()
+    depth = 0.0
+    for box in env.world.solids:
+        inside = np.all((tips > box.lower) & (tips < box.upper), axis=1)
+        for tip in tips[inside]:
+            depth = max(depth, float(np.min(np.minimum(tip - box.lower, box.upper - tip))))
+    return depth
+
+
+@pytest.mark.parametrize("socket", ["A", "C"])
+def test_no_pin_passes_through_a_solid(socket):
+    # pure impedance (no force law): the reference dives 2 cm into the wall and the socket, pulling
+    # with up to K * leash = 16 N; then sweep sideways into the socket's body
+    env = make_env("kuka-socket", socket=socket, seed=3, hybrid=HybridForceConfig(enabled=False, stop_force=100.0),
+                   start=[0.06, -0.09, 0.0])
+    env.reset()
+    worst = 0.0
+    for command in ([-0.05, 0.0, 0.0],) * 120 + ([0.0, 0.03, 0.0],) * 150 + ([0.0, 0.0, 0.03],) * 60:
+        env.step(np.array(command))
+        worst = max(worst, _tip_depths(env))
+    assert not env.failed
+    assert np.linalg.norm(env.physics.step_wrench_[:3]) > 5.0  # it really pushed
+    assert worst < 1e-3  # contact compliance only (about 0.1 mm), never through
+
+
+@pytest.mark.parametrize("name", ENVS)
+@pytest.mark.parametrize("socket", ["A", "B", "C"])
+def test_an_aligned_plug_pushed_straight_inserts(name, socket):
+    env = make_env(name, socket=socket, seed=4)
+    world = env.world
+    env.reset(start=[world.socket_face_x + 0.01, 0.0, 0.0])
+    ts = _run(env, [-0.01, 0.0, 0.0], 300)
+    assert ts.last() and ts.observation["connected"] and ts.reward == 100.0 and ts.discount == 0.0
+    tips = env.physics.tip_positions()
+    assert np.all(tips[:, 0] < world.socket_face_x - 0.002)
+    assert not env.failed
+
+
+@pytest.mark.parametrize("offset", [[0.0, 0.0, 0.001], [0.0, -0.001, 0.0], [0.0, 0.0009, -0.0009]])
+@pytest.mark.parametrize("socket", ["A", "C"])
+def test_a_plug_misaligned_by_more_than_the_clearance_does_not_insert(socket, offset):
+    env = make_env("kuka-socket", socket=socket, seed=5)
+    world = env.world
+    clearance = env.physics.model_config.clearance
+    assert np.linalg.norm(offset) > 1.4 * clearance
+    env.reset(start=np.array([world.socket_face_x + 0.01, 0.0, 0.0]) + offset)
+    ts = _run(env, [-0.01, 0.0, 0.0], 250)
+    assert not ts.observation["connected"]
+    tips = env.physics.tip_positions()
+    assert np.all(tips[:, 0] > world.socket_face_x - 5e-4)  # resting on the face, pins out
+    assert abs(ts.observation["wrench"][0] - 3.0) < 0.3
+    assert ts.observation["socket_edge"]
+
+
+def test_tips_follow_the_plug_frame():
+    env = make_env("handheld-socket", socket="B", seed=6)
+    env.reset(start=[0.05, 0.02, -0.03])
+    np.testing.assert_allclose(env.physics.tip_positions(), np.array([0.05, 0.02, -0.03]) + PLUG_TIPS, atol=2e-4)
