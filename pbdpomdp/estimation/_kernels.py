@@ -115,22 +115,28 @@ def diffuse_blocked(src, dst, free, n_blocked, a, bbox):
     nx, ny, nz = src.shape
     region = expand_bbox(bbox, np.array([nx, ny, nz]), 1)
     centre = 1.0 - 6.0 * a
+    k0, k1 = region[4], region[5]
     for i in range(region[0], region[1]):
         for j in range(region[2], region[3]):
-            for k in range(region[4], region[5]):
+            # Neighbours off the grid are read as zero: hoist the i/j tests out of the k loop.
+            im = i - 1 if i > 0 else -1
+            ip = i + 1 if i < nx - 1 else -1
+            jm = j - 1 if j > 0 else -1
+            jp = j + 1 if j < ny - 1 else -1
+            for k in range(k0, k1):
                 incoming = 0.0
-                if i > 0:
-                    incoming += src[i - 1, j, k]
-                if i < nx - 1:
-                    incoming += src[i + 1, j, k]
-                if j > 0:
-                    incoming += src[i, j - 1, k]
-                if j < ny - 1:
-                    incoming += src[i, j + 1, k]
                 if k > 0:
                     incoming += src[i, j, k - 1]
                 if k < nz - 1:
                     incoming += src[i, j, k + 1]
+                if im >= 0:
+                    incoming += src[im, j, k]
+                if ip >= 0:
+                    incoming += src[ip, j, k]
+                if jm >= 0:
+                    incoming += src[i, jm, k]
+                if jp >= 0:
+                    incoming += src[i, jp, k]
                 kept = centre + a * n_blocked[i, j, k]
                 dst[i, j, k] = src[i, j, k] * kept + a * incoming * free[i, j, k]
 
@@ -179,8 +185,7 @@ def multiply_total(pdf, likelihood, explain_level, bbox):
             for k in range(bbox[4], bbox[5]):
                 p = pdf[i, j, k]
                 lik = likelihood[i, j, k]
-                if lik > explain_level:
-                    explained += p
+                explained += p * (lik > explain_level)  # branch-free, so the loop vectorises
                 v = p * lik
                 pdf[i, j, k] = v
                 total += v

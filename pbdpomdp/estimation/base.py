@@ -116,8 +116,14 @@ class Grid:
 
     @classmethod
     def standard(cls, resolution: float = 0.01) -> "Grid":
-        """x ∈ [0, 0.55], y ∈ [−0.45, 0.45], z ∈ [−0.25, 0.25] at 1 cm: 55 × 90 × 50 = 247,500 cells."""
-        return cls(np.array([0.0, -0.45, -0.25]), np.array([0.55, 0.45, 0.25]), resolution)
+        """x ∈ [0, 0.55], y ∈ [−0.45, 0.45], z ∈ [−0.25, 0.25] at 1 cm: 55 × 90 × 50 = 247,500 cells.
+
+        At another ``resolution`` each upper bound is raised to a whole number of cells (at 2 cm,
+        x ∈ [0, 0.56]: 28 × 45 × 25 cells).
+        """
+        lower = np.array([0.0, -0.45, -0.25])
+        counts = np.ceil((np.array([0.55, 0.45, 0.25]) - lower) / resolution - 1e-9)
+        return cls(lower, lower + counts * resolution, resolution)
 
     @classmethod
     def fine(cls) -> "Grid":
