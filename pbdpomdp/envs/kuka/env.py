@@ -161,8 +161,6 @@ class SocketPhysics(dm_mujoco.Physics):
         model, data = self.model.ptr, self.data.ptr
         tau = self.loop.substep(data, noise)
         if self._torque_limit is not None:
-            if not self.saturated_ and np.any(np.abs(tau) > self._torque_limit):
-                self.saturated_ = True
             self._ctrl[:] = tau  # clamped to the torque limits by MuJoCo (ctrlrange)
         else:
             self._applied[:] = tau
@@ -193,6 +191,8 @@ class SocketPhysics(dm_mujoco.Physics):
             return
         wrench /= nstep
         twist /= nstep
+        if self._torque_limit is not None and (np.abs(loop.tau_) > self._torque_limit).any():
+            self.saturated_ = True  # the last torque command of the step exceeded a limit (clamped)
         if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel)) and np.all(np.isfinite(wrench))):
             self._fail("non-finite simulation state")
         elif np.max(np.abs(twist)) > _RUNAWAY_SPEED:

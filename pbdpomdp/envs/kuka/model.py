@@ -261,6 +261,13 @@ def _hole_body(world: World):
     raise ValueError(f"world: no socket box carries the hole face at x = {world.socket_face_x}")
 
 
+def _funnel_layout(world: World, body, others) -> bool:
+    """Whether World's socket B is the stepped recess the chamfered funnel replaces (else: plain boxes)."""
+    lower = [b for b in others if b.upper[0] <= body.upper[0] + 0.0051]
+    upper = [b for b in others if b not in lower]
+    return len(lower) == 4 and len(upper) == 4
+
+
 def _socket_xml(world: World, config: ModelConfig) -> str:
     white, grey = "0.92 0.92 0.88 1", "0.75 0.75 0.72 1"
     lines = []
@@ -283,7 +290,7 @@ def _socket_xml(world: World, config: ModelConfig) -> str:
             p1 = centre + [x - centre[0], ring_radius * math.cos(a1), ring_radius * math.sin(a1)]
             lines.append(f'<geom name="socket_ring{k}" type="capsule" fromto="{_f(p0)} {_f(p1)}" '
                          f'size="{tube}" {_STATIC} class="socket" rgba="{grey}"/>')
-    elif world.socket == "B":
+    elif world.socket == "B" and _funnel_layout(world, body, others):
         # Funnel: World's stepped recess (inner half-width 0.022 m at the mouth, 0.015 m deep down)
         # with its upper step replaced by four chamfered plates from 0.022 m (front face) to 0.015 m.
         lower_frame = [b for b in others if b.upper[0] <= body.upper[0] + 0.0051]
