@@ -115,7 +115,7 @@ class ModelConfig:
     pin_radius: float = 0.0020
     pin_length: float = 0.018
     hole_depth: float = 0.010
-    friction: float = 0.3
+    friction: float = 0.2
     base_position: tuple[float, float, float] = (0.80, 0.0, -0.50)
     base_yaw: float = 0.0
     timestep: float = 0.001

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from pbdpomdp.envs.kuka import HybridForceConfig, make_env
-from pbdpomdp.world import PLUG_TIPS
+from pbdpomdp.world import PLUG_TIPS, feature_from_wrench
 
 ENVS = ["kuka-socket", "handheld-socket"]
 
@@ -38,8 +38,9 @@ def test_force_is_held_while_sliding_along_the_wall():
     forces = np.array([env.step(np.array([0.0, 0.01, 0.0])).observation["wrench"] for _ in range(150)])[50:]
     assert abs(forces[:, 0].mean() - 3.0) < 0.3
     assert forces[:, 0].std() < 0.5
-    # kinetic friction (mu = 0.3 at 3 N) opposes the motion along +y
-    assert -1.2 < forces[:, 1].mean() < -0.5
+    # kinetic friction (mu = 0.2 at 3 N: 0.6 N, below the 1 N edge threshold of h(phi)) opposes +y motion
+    assert -0.9 < forces[:, 1].mean() < -0.35
+    assert np.all(np.array([feature_from_wrench(f) for f in forces]) == 1)  # sliding reads as SURFACE only
 
 
 def test_arm_holds_still_under_gravity_compensation():
