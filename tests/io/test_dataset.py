@@ -11,7 +11,7 @@ import pytest
 from pbdpomdp.estimation import Belief
 from pbdpomdp.io.dataset import DEFAULT_PRIOR, FORMAT_VERSION, DemoSet, Demonstration
 
-from .conftest import make_demo
+from .synthetic import make_demo
 
 
 def _fields(demo: Demonstration) -> dict:
