@@ -94,8 +94,11 @@ class ModelConfig:
         Depth of the holes below the hole face, m (limited by how proud the socket is).
     friction : float
         Sliding friction coefficient plug/wall and plug/socket.
-    base_position : (3,) tuple
-        Position of the robot's base (the floor of link A1) in the wall frame, m.
+    base_offset : (3,) tuple
+        Position of the robot's base (the floor of link A1) relative to the socket centre
+        ``world.socket_position``, m: the robot stands 0.8 m in front of the socket, 0.5 m below it,
+        wherever the socket is on the wall, so the connection phase runs in a comfortable elbow-up
+        posture (the plug reaches x ∈ [0, 0.2] m, y, z within ±0.3 m, ±0.15 m of the socket).
     base_yaw : float
         Rotation of the base about +z, rad (0: the arm bends toward −x, i.e. toward the wall).
     timestep : float
@@ -116,7 +119,7 @@ class ModelConfig:
     pin_length: float = 0.018
     hole_depth: float = 0.010
     friction: float = 0.2
-    base_position: tuple[float, float, float] = (0.80, 0.0, -0.50)
+    base_offset: tuple[float, float, float] = (0.80, 0.0, -0.50)
     base_yaw: float = 0.0
     timestep: float = 0.001
     contact_solref: tuple[float, float] = (0.02, 1.0)
@@ -133,8 +136,8 @@ class ModelConfig:
                 f"ModelConfig.pin_radius ({self.pin_radius}) must be below HOLE_RADIUS ({HOLE_RADIUS})")
         if self.hole_depth >= self.pin_length:
             raise ValueError(f"ModelConfig.hole_depth ({self.hole_depth}) must be below pin_length")
-        if len(self.base_position) != 3 or not np.all(np.isfinite(self.base_position)):
-            raise ValueError(f"ModelConfig.base_position must be 3 finite numbers, got {self.base_position!r}")
+        if len(self.base_offset) != 3 or not np.all(np.isfinite(self.base_offset)):
+            raise ValueError(f"ModelConfig.base_offset must be 3 finite numbers, got {self.base_offset!r}")
         if len(self.contact_solref) != 2 or self.contact_solref[0] < 2 * self.timestep:
             raise ValueError(
                 f"ModelConfig.contact_solref time constant must be >= 2 timesteps, got {self.contact_solref!r}")
@@ -455,7 +458,7 @@ def build_mjcf(world: World | str = "A", mode: Literal["arm", "handheld"] = "arm
         raise ValueError(f"mode must be 'arm' or 'handheld', got {mode!r}")
     config = config or ModelConfig()
     wall = world.wall
-    base = np.asarray(config.base_position, float)
+    base = np.asarray(world.socket_position, float) + np.asarray(config.base_offset, float)
     yaw = config.base_yaw
     floor_z = wall.lower[2] - 0.3 if mode == "handheld" else base[2]
     if mode == "arm":

@@ -116,3 +116,17 @@ def test_an_unstable_simulation_ends_the_episode_marked_failed():
     _check_observation(ts.observation)
     env.reset()
     assert not env.failed
+
+
+def test_moved_socket_moves_the_robot_with_it():
+    from pbdpomdp.world import World
+    world = World.default("A").with_socket_at(0.25, 0.1)
+    env = make_env("kuka-socket", world=world, seed=0)
+    ts = env.reset()
+    np.testing.assert_allclose(ts.observation["true_position"], world.socket_position + [0.03, -0.08, 0.0], atol=5e-4)
+    env.reset(start=world.socket_position + [world.socket_face_x + 0.01, 0.0, 0.0])
+    for _ in range(200):
+        ts = env.step(np.array([-0.01, 0.0, 0.0]))
+        if ts.last():
+            break
+    assert ts.observation["connected"]

@@ -23,7 +23,8 @@ def _dh_forward(q):
 
 def test_arm_follows_the_dh_kinematics():
     config = ModelConfig()
-    model = load_model(build_mjcf("A", "arm", config))
+    world = World.default("A").with_socket_at(0.2, -0.05)
+    model = load_model(build_mjcf(world, "arm", config))
     data = mujoco.MjData(model)
     rng = np.random.default_rng(3)
     link7 = model.body("link7").id
@@ -33,7 +34,7 @@ def test_arm_follows_the_dh_kinematics():
         mujoco.mj_kinematics(model, data)
         flange = data.xpos[link7] + data.xmat[link7].reshape(3, 3) @ np.array([0, 0, DH_D[6]])
         expected = _dh_forward(q)
-        np.testing.assert_allclose(flange, np.asarray(config.base_position) + expected[:3, 3], atol=1e-9)
+        np.testing.assert_allclose(flange, world.socket_position + np.asarray(config.base_offset) + expected[:3, 3], atol=1e-9)
         np.testing.assert_allclose(data.xmat[link7].reshape(3, 3), expected[:3, :3], atol=1e-9)
 
 

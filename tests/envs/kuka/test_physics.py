@@ -118,3 +118,35 @@ def test_tips_follow_the_plug_frame():
     env = make_env("handheld-socket", socket="B", seed=6)
     env.reset(start=[0.05, 0.02, -0.03])
     np.testing.assert_allclose(env.physics.tip_positions(), np.array([0.05, 0.02, -0.03]) + PLUG_TIPS, atol=2e-4)
+
+
+def _push_into_socket_side(stop_force):
+    env = make_env("kuka-socket", socket="C", seed=7, start=[0.02, -0.065, 0.0],
+                   hybrid=HybridForceConfig(stop_force=stop_force))
+    env.reset()
+    _run(env, [-0.02, 0.0, 0.0], 150)
+    norms = []
+    for _ in range(300):  # 3 s at 1 cm/s into socket C's -y side
+        ts = env.step(np.array([0.0, 0.01, 0.0]))
+        norms.append(np.linalg.norm(ts.observation["wrench"][:3]))
+    return env, np.array(norms), ts
+
+
+def test_motion_stops_above_8_newtons():
+    env, norms, ts = _push_into_socket_side(8.0)
+    assert ts.observation["socket_edge"] and ts.observation["feature"] & 2  # EDGE_POS_Y
+    assert 7.5 < norms[-30:].mean() < 8.5  # |F| held at the stop threshold (3 N normal + lateral)
+    assert norms.max() < 9.5
+    _, unlimited, _ = _push_into_socket_side(100.0)
+    assert unlimited[-30:].mean() > 12.0  # without the stop the 2 cm leash alone bounds it near 16 N
+
+
+def test_commanded_angular_velocity_rotates_the_plug():
+    env = make_env("kuka-socket", socket="A", seed=8)
+    env.reset()
+    start = env.physics.plug_rotation()
+    measured = [env.step(np.array([0.0, 0.0, 0.0, 0.1, 0.0, 0.0])).observation["angular_velocity"] for _ in range(100)]
+    np.testing.assert_allclose(np.mean(measured[50:], axis=0), [0.1, 0.0, 0.0], atol=0.01)
+    relative = env.physics.plug_rotation() @ start.T
+    angle = np.arctan2(relative[2, 1], relative[1, 1])
+    assert abs(angle - 0.1) < 0.015  # 1 s at 0.1 rad/s about +x
