@@ -43,7 +43,7 @@ from .kinematics import NOMINAL_POSTURE, solve_ik
 from .model import ModelConfig, build_mjcf, load_model
 
 __all__ = ["SocketPhysics", "SocketTask", "SocketEnvironment", "make_env", "ENV_NAMES",
-           "OBSERVATION_KEYS", "CONTROL_TIMESTEP"]
+           "OBSERVATION_KEYS", "CONTROL_TIMESTEP", "TERMINATIONS"]
 
 logger = logging.getLogger(__name__)
 
@@ -245,6 +245,9 @@ class SocketPhysics(dm_mujoco.Physics):
         return velocity, angular, wrench
 
 
+TERMINATIONS = ("connect", "search", "budget")
+
+
 class SocketTask(control.Task):
     """Reach, search along and connect to the socket; the episode starts at ``start``.
 
@@ -253,26 +256,48 @@ class SocketTask(control.Task):
     start : (3,) array, optional
         Plug-centre start position in the wall frame, m (default 3 cm in front of the wall, 8 cm to
         the right (−y) of the socket centre).
+    start_region : ((3,), (3,)), optional
+        Lower and upper corners of a box (wall frame, m) the start is drawn from uniformly at each
+        reset, instead of ``start``.
     start_jitter : float
-        Uniform jitter (±, m) added to ``start`` in y and z at each reset (0: none).
+        Uniform jitter (±, m) added to the start in y and z at each reset (0: none).
     connection_depth : float
         How far below the hole face the tips must be to count as connected, m.
-    rng : np.random.Generator or int, optional
-        Source of sensor noise and start jitter (seeded for determinism).
+    termination : {"connect", "search", "budget"}
+        End the episode (discount 0) on connection (reward 100), on the first contact with the
+        socket (the end of the search phase), or never (only the time limit truncates it).
+    rng : np.random.Generator, np.random.SeedSequence or int, optional
+        Source of sensor noise and start draws (seeded for determinism).
     """
 
     def __init__(self, start: np.ndarray | None = None, start_jitter: float = 0.0, connection_depth: float = 0.003,
-                 rng: np.random.Generator | int | None = None) -> None:
+                 rng: np.random.Generator | np.random.SeedSequence | int | None = None,
+                 start_region: tuple | None = None, termination: str = "connect") -> None:
         self._start = None if start is None else _finite_vector(start, 3, "start")
+        if start is not None and start_region is not None:
+            raise ValueError("give either start or start_region, not both")
+        self._region = None
+        if start_region is not None:
+            if len(start_region) != 2:
+                raise ValueError(f"start_region must be (lower (3,), upper (3,)), got {start_region!r}")
+            lower = _finite_vector(start_region[0], 3, "start_region")
+            upper = _finite_vector(start_region[1], 3, "start_region")
+            if np.any(upper < lower):
+                raise ValueError(f"start_region upper {upper.tolist()} must not be below lower {lower.tolist()}")
+            self._region = (lower, upper)
         if not (np.isfinite(start_jitter) and start_jitter >= 0):
             raise ValueError(f"start_jitter must be non-negative, got {start_jitter!r}")
         if not (np.isfinite(connection_depth) and connection_depth > 0):
             raise ValueError(f"connection_depth must be positive, got {connection_depth!r}")
+        if termination not in TERMINATIONS:
+            raise ValueError(f"termination must be one of {TERMINATIONS}, got {termination!r}")
+        self.termination = termination
         self.start_jitter = float(start_jitter)
         self.connection_depth = float(connection_depth)
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         self._next_start: np.ndarray | None = None
         self._connected = False
+        self._edge = False
         self.start_: np.ndarray | None = None
 
     def default_start(self, world: World) -> np.ndarray:
@@ -288,7 +313,9 @@ class SocketTask(control.Task):
         physics.rng = self.rng
         start = self._next_start if self._next_start is not None else self._start
         self._next_start = None
-        if start is None:
+        if start is None and self._region is not None:
+            start = self.rng.uniform(*self._region)
+        elif start is None:
             start = self.default_start(physics.world)
         start = np.array(start, dtype=float)
         if self.start_jitter > 0:
@@ -306,7 +333,9 @@ class SocketTask(control.Task):
         physics.command[:] = validate_action(action)
 
     def after_step(self, physics: SocketPhysics) -> None:
-        self._connected = physics.failure_ is None and physics.is_connected(self.connection_depth)
+        ok = physics.failure_ is None
+        self._connected = ok and physics.is_connected(self.connection_depth)
+        self._edge = ok and physics.touches_socket()
 
     def get_observation(self, physics: SocketPhysics) -> collections.OrderedDict:
         velocity, angular, wrench = physics.measurement()
@@ -316,7 +345,7 @@ class SocketTask(control.Task):
         obs["wrench"] = wrench
         obs["feature"] = int(feature_from_wrench(wrench))
         obs["true_position"] = physics.plug_position()
-        obs["socket_edge"] = physics.touches_socket()
+        obs["socket_edge"] = self._edge
         obs["connected"] = self._connected
         obs["time"] = round(float(physics.data.time), 9)
         return obs
@@ -325,7 +354,11 @@ class SocketTask(control.Task):
         return 100.0 if self._connected else 0.0
 
     def get_termination(self, physics: SocketPhysics) -> float | None:
-        if physics.failure_ is not None or self._connected:
+        if physics.failure_ is not None:
+            return 0.0
+        if self.termination == "connect" and self._connected:
+            return 0.0
+        if self.termination == "search" and (self._edge or self._connected):
             return 0.0
         return None
 
@@ -417,8 +450,10 @@ class SocketEnvironment(control.Environment):
         return super().step(action)
 
 
-def _make(mode: str, socket: str | World = "A", *, world: World | None = None, start=None,
-          start_jitter: float = 0.0, seed: int | np.random.Generator | None = None, time_limit: float = 60.0,
+def _make(mode: str, socket: str | World = "A", *, world: World | None = None, socket_position=None,
+          start=None, start_region=None, start_jitter: float = 0.0, termination: str = "connect",
+          seed: int | np.random.SeedSequence | np.random.Generator | None = None, time_limit: float = 60.0,
+          max_steps: int | None = None,
           model_config: ModelConfig | None = None, gains: ImpedanceGains | None = None,
           hybrid: HybridForceConfig | None = None, noise: SensorNoise | None = None,
           connection_depth: float = 0.003, model_path: str | os.PathLike | None = None,
@@ -427,6 +462,14 @@ def _make(mode: str, socket: str | World = "A", *, world: World | None = None, s
         world = socket if isinstance(socket, World) else _world_for(socket)
     elif not isinstance(world, World):
         raise ValueError(f"world must be a pbdpomdp.world.World, got {type(world).__name__}")
+    if socket_position is not None:
+        if np.shape(socket_position) != (2,):
+            raise ValueError(f"socket_position must be (y, z), got {socket_position!r}")
+        world = world.with_socket_at(float(socket_position[0]), float(socket_position[1]))
+    if max_steps is not None:
+        if int(max_steps) != max_steps or max_steps < 1:
+            raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
+        time_limit = max_steps * CONTROL_TIMESTEP
     if not (np.isfinite(time_limit) and time_limit > 0):
         raise ValueError(f"time_limit must be positive, got {time_limit!r}")
     xml, source = None, "<generated MJCF>"
@@ -438,7 +481,8 @@ def _make(mode: str, socket: str | World = "A", *, world: World | None = None, s
             xml = handle.read()
     physics = SocketPhysics.build(world, mode, model_config, gains, hybrid, noise, xml=xml, source=source,
                                   backend=backend)
-    task = SocketTask(start=start, start_jitter=start_jitter, connection_depth=connection_depth, rng=seed)
+    task = SocketTask(start=start, start_jitter=start_jitter, connection_depth=connection_depth, rng=seed,
+                      start_region=start_region, termination=termination)
     return SocketEnvironment(physics, task, time_limit=time_limit)
 
 
@@ -463,7 +507,9 @@ def make_env(name: str, **options: Any) -> SocketEnvironment:
     name : {"kuka-socket", "handheld-socket"}
     **options
         ``socket`` ("A", "B", "C" or a World), ``world`` (World, e.g. ``World.default("A").with_socket_at(y, z)``),
-        ``start`` (3,) m, ``start_jitter`` m, ``seed`` (int or np.random.Generator), ``time_limit`` s,
+        ``socket_position`` (y, z) m (moves the socket, as in the search world), ``start`` (3,) m or
+        ``start_region`` ((3,), (3,)) m, ``start_jitter`` m, ``termination`` ("connect", "search",
+        "budget"), ``seed`` (int, SeedSequence or Generator), ``time_limit`` s or ``max_steps``,
         ``model_config``, ``gains``, ``hybrid``, ``noise``, ``connection_depth`` m, ``model_path``
         (an MJCF file to load instead of the generated model).
 

@@ -130,3 +130,26 @@ def test_moved_socket_moves_the_robot_with_it():
         if ts.last():
             break
     assert ts.observation["connected"]
+
+
+def test_termination_modes_and_start_region():
+    env = make_env("handheld-socket", socket="C", seed=3, termination="search", max_steps=300,
+                   start_region=([0.06, -0.005, -0.005], [0.07, 0.005, 0.005]))
+    ts = env.reset()
+    start = ts.observation["true_position"]
+    assert 0.06 - 1e-3 < start[0] < 0.07 + 1e-3 and np.all(np.abs(start[1:]) < 0.006)
+    steps = 0
+    while not ts.last():
+        ts = env.step(np.array([-0.02, 0.0, 0.0]))
+        steps += 1
+    assert ts.observation["socket_edge"] and ts.discount == 0.0 and not ts.observation["connected"]
+    env = make_env("handheld-socket", socket="C", seed=3, termination="budget", max_steps=30)
+    env.reset()
+    for _ in range(29):
+        assert not env.step(np.zeros(3)).last()
+    ts = env.step(np.zeros(3))
+    assert ts.last() and ts.discount == 1.0  # truncated by the budget
+    with pytest.raises(ValueError, match="termination"):
+        make_env("kuka-socket", termination="never")
+    with pytest.raises(ValueError, match="socket_position"):
+        make_env("kuka-socket", socket_position=(0.1,))
