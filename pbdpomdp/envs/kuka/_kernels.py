@@ -7,8 +7,10 @@ no RNG — the caller draws the sensor noise):
 1. twist ν = J q̇;
 2. sensed wrench ON the plug, wall frame: φ = −R_s (s − s₀) + ε;  low-pass φ̄ ← φ̄ + α (φ − φ̄);
 3. reference (hybrid law, §4.5.1): ν_r = command; above ``stop_force`` drop the rotation and the lateral
-   part pushing against φ̄; in contact (latched once F̄_x ≥ ``contact_force``) ν_r,x = clip(k_f (F̄_x − F*),
-   ±v_f); p_r ← p_r + ν_r dt (kept within ``leash`` of p); R_r ← exp([ω_r]× dt) R_r;
+   part pushing against φ̄; in contact (latched once F̄_x ≥ ``contact_force``) and unless the command
+   moves away from the wall (ẋ_x > 0: retreat, or climb an edge after the force modulation of
+   Eq. 4.5.4), ν_r,x = clip(k_f (F̄_x − F*), ±v_f); p_r ← p_r + ν_r dt (kept within ``leash`` of p);
+   R_r ← exp([ω_r]× dt) R_r;
 4. τ = Jᵀ(−K e − D (ν − ν_r)) + b + (I − P)(−k_n (q − q_n) − d_n q̇), P = Jᵀ(J Jᵀ + λ² I)⁻¹ J given.
 
 ``params`` = [target_force, contact_force, stop_force, force_gain, max_force_velocity, leash, alpha, dt,
@@ -70,7 +72,7 @@ def impedance_substep(jac, qvel, qpos, bias, site_pos, site_mat, raw, tare, sens
     if params[8] > 0.5:
         if flags[0] < 0.5 and fx >= params[1]:
             flags[0] = 1.0
-        if flags[0] > 0.5:
+        if flags[0] > 0.5 and ref_twist[0] <= 0.0:
             rate = params[3] * (fx - params[0])
             ref_twist[0] = min(max(rate, -params[4]), params[4])
     dt = params[7]
@@ -159,7 +161,7 @@ def impedance_substep_numpy(jac, qvel, qpos, bias, site_pos, site_mat, raw, tare
     if params[8] > 0.5:
         if flags[0] < 0.5 and force[0] >= params[1]:
             flags[0] = 1.0
-        if flags[0] > 0.5:
+        if flags[0] > 0.5 and ref_twist[0] <= 0.0:
             ref_twist[0] = np.clip(params[3] * (force[0] - params[0]), -params[4], params[4])
     ref_pos += ref_twist[:3] * params[7]
     offset = ref_pos - site_pos

@@ -14,7 +14,9 @@ On the free hand-held plug (teachers) the same law with n = 6 applies a wrench a
 Reference (the Cartesian command u = [ẋ, ω] of the policy layer is a reference velocity):
 p_r ← p_r + ẋ dt, R_r ← exp([ω]× dt) R_r. The hybrid law takes over x once the plug presses on a
 surface (sensed F_x ≥ ``contact_force``, 1 N): ẋ_r,x = clip(k_f (F_x − F*), ±v_f) regulates the
-sensed normal force to F* = 3 N (the force ON the plug along +x), whatever the command's x part.
+sensed normal force to F* = 3 N (the force ON the plug along +x) whenever the command's x part does
+not point away from the wall; a command with ẋ_x > 0 (retreating, or climbing an edge after the
+policy layer's force modulation, Eq. 4.5.4) is executed as given.
 Above ``stop_force`` (8 N, ‖F‖) motion stops: the rotation and the part of the lateral command that
 pushes against the sensed force are dropped. The reference is kept within ``leash`` of the plug.
 

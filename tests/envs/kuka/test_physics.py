@@ -150,3 +150,22 @@ def test_commanded_angular_velocity_rotates_the_plug():
     relative = env.physics.plug_rotation() @ start.T
     angle = np.arctan2(relative[2, 1], relative[1, 1])
     assert abs(angle - 0.1) < 0.015  # 1 s at 0.1 rad/s about +x
+
+
+def test_a_modulated_command_climbs_onto_socket_c():
+    # the policy layer's force modulation (Eq. 4.5.4) turns the direction out of the wall when an edge
+    # pushes back; the hybrid law lets such a command lift the plug, and holds 3 N on the face above
+    env = make_env("kuka-socket", socket="C", seed=9, start=[0.02, -0.065, 0.0])
+    env.reset()
+    _run(env, [-0.02, 0.0, 0.0], 150)
+    ts = None
+    for _ in range(550):
+        wrench = env.physics.step_wrench_
+        climbing = -wrench[1] > 1.0  # an obstacle on the +y side
+        command = [0.02, 0.001, 0.0] if climbing else [-0.01, 0.01, 0.0]
+        ts = env.step(np.array(command))
+    ts = _run(env, [-0.01, 0.0, 0.0], 50)  # settle on the face above
+    world = env.world
+    position = ts.observation["true_position"]
+    assert abs(position[0] - world.socket_face_x) < 1e-3  # resting on socket C's face, 5 cm proud
+    assert abs(ts.observation["wrench"][0] - 3.0) < 0.5
