@@ -75,42 +75,65 @@ def _log_joint_row(x, means_t, prec_chol_t, log_const, diff, y, out):
     return top
 
 
-@numba.njit(parallel=True, cache=True, nogil=True)
-def _em_accumulate_blocks(X, weights, means_t, prec_chol_t, log_const, n_blocks):
-    n_samples, n_features = X.shape
-    n_components = means_t.shape[1]
-    ll = np.zeros(n_blocks)
-    nk = np.zeros((n_blocks, n_components))
-    s1 = np.zeros((n_blocks, n_features, n_components))
-    s2 = np.zeros((n_blocks, n_features, n_features, n_components))
-    for b in numba.prange(n_blocks):
-        start = (b * n_samples) // n_blocks
-        stop = ((b + 1) * n_samples) // n_blocks
-        diff = np.empty((n_features, n_components))
-        y = np.empty(n_components)
-        resp = np.empty(n_components)
-        for n in range(start, stop):
-            w = weights[n]
-            if w == 0.0:
-                continue
-            top = _log_joint_row(X[n], means_t, prec_chol_t, log_const, diff, y, resp)
-            total = 0.0
+@numba.njit(cache=True, nogil=True)
+def _em_accumulate_block(X, weights, means_t, prec_chol_t, log_const, start, stop, ll, nk, s1, s2):
+    """Accumulate rows ``start:stop`` into ``ll`` (1,), ``nk`` (K,), ``s1`` (d, K), ``s2`` (d, d, K)."""
+    n_features, n_components = means_t.shape
+    diff = np.empty((n_features, n_components))
+    y = np.empty(n_components)
+    resp = np.empty(n_components)
+    for n in range(start, stop):
+        w = weights[n]
+        if w == 0.0:
+            continue
+        top = _log_joint_row(X[n], means_t, prec_chol_t, log_const, diff, y, resp)
+        total = 0.0
+        for k in range(n_components):
+            resp[k] = np.exp(resp[k] - top)
+            total += resp[k]
+        ll[0] += w * (top + np.log(total))
+        scale = w / total
+        for k in range(n_components):
+            resp[k] *= scale
+            nk[k] += resp[k]
+        for i in range(n_features):
             for k in range(n_components):
-                resp[k] = np.exp(resp[k] - top)
-                total += resp[k]
-            ll[b] += w * (top + np.log(total))
-            scale = w / total
-            for k in range(n_components):
-                resp[k] *= scale
-                nk[b, k] += resp[k]
-            for i in range(n_features):
+                y[k] = resp[k] * diff[i, k]
+                s1[i, k] += y[k]
+            for j in range(i, n_features):
                 for k in range(n_components):
-                    y[k] = resp[k] * diff[i, k]
-                    s1[b, i, k] += y[k]
-                for j in range(i, n_features):
-                    for k in range(n_components):
-                        s2[b, i, j, k] += y[k] * diff[j, k]
-    return ll, nk, s1, s2
+                    s2[i, j, k] += y[k] * diff[j, k]
+
+
+def _allocate(n_blocks, n_features, n_components):
+    return (
+        np.zeros((n_blocks, 1)),
+        np.zeros((n_blocks, n_components)),
+        np.zeros((n_blocks, n_features, n_components)),
+        np.zeros((n_blocks, n_features, n_features, n_components)),
+    )
+
+
+@numba.njit(parallel=True, cache=True, nogil=True)
+def _em_accumulate_parallel(X, weights, means_t, prec_chol_t, log_const, ll, nk, s1, s2):
+    n_samples = X.shape[0]
+    n_blocks = ll.shape[0]
+    for b in numba.prange(n_blocks):
+        _em_accumulate_block(
+            X, weights, means_t, prec_chol_t, log_const,
+            (b * n_samples) // n_blocks, ((b + 1) * n_samples) // n_blocks, ll[b], nk[b], s1[b], s2[b],
+        )
+
+
+@numba.njit(cache=True, nogil=True)
+def _em_accumulate_serial(X, weights, means_t, prec_chol_t, log_const, ll, nk, s1, s2):
+    n_samples = X.shape[0]
+    n_blocks = ll.shape[0]
+    for b in range(n_blocks):
+        _em_accumulate_block(
+            X, weights, means_t, prec_chol_t, log_const,
+            (b * n_samples) // n_blocks, ((b + 1) * n_samples) // n_blocks, ll[b], nk[b], s1[b], s2[b],
+        )
 
 
 def _component_last(means: np.ndarray, prec_chol: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -158,13 +181,20 @@ def em_accumulate(
     s2 : (K, d, d) float64, symmetric
     """
     means_t, prec_chol_t = _component_last(means, prec_chol)
-    ll, nk, s1, s2 = _em_accumulate_blocks(
+    n_blocks = block_count(X.shape[0])
+    ll, nk, s1, s2 = _allocate(n_blocks, means_t.shape[0], means_t.shape[1])
+    # One block: no thread pool (its wake-up costs more than small data take to process).
+    driver = _em_accumulate_parallel if n_blocks > 1 else _em_accumulate_serial
+    driver(
         np.ascontiguousarray(X, dtype=np.float64),
         np.ascontiguousarray(weights, dtype=np.float64),
         means_t,
         prec_chol_t,
         np.ascontiguousarray(log_const, dtype=np.float64),
-        block_count(X.shape[0]),
+        ll,
+        nk,
+        s1,
+        s2,
     )
     # Blocks are summed in a fixed order: reproducible whatever the thread count.
     s2 = np.transpose(s2.sum(axis=0), (2, 0, 1))
@@ -213,7 +243,7 @@ def em_accumulate_numpy(
 
 
 @numba.njit(parallel=True, cache=True, nogil=True)
-def _weighted_log_prob_rows(X, means_t, prec_chol_t, log_const, out):
+def _weighted_log_prob_rows(X, means_t, prec_chol_t, log_const, out):  # used above 2048 rows only
     n_samples = X.shape[0]
     n_features, n_components = means_t.shape
     n_blocks = min(n_samples, 64)

@@ -60,8 +60,6 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
-from scipy.linalg import solve_triangular
-from scipy.special import logsumexp
 
 from pbdpomdp.policy import _kernels
 
@@ -138,19 +136,32 @@ def _normalised_weights(w: np.ndarray) -> np.ndarray:
 
 def _precision_cholesky(covariances: np.ndarray, name: str = "covariances") -> np.ndarray:
     """Upper-triangular ``P_k`` with ``Sigma_k^-1 = P_k P_k^T`` (scikit-learn's convention)."""
-    n_components, n_features, _ = covariances.shape
-    out = np.empty_like(covariances)
-    eye = np.eye(n_features)
-    for k in range(n_components):
-        try:
-            chol = np.linalg.cholesky(covariances[k])
-        except np.linalg.LinAlgError:
-            raise ValueError(
-                f"{name}[{k}] is not positive definite (a singular cluster); "
-                "increase reg_covar, the covariance floor"
-            ) from None
-        out[k] = solve_triangular(chol, eye, lower=True).T
-    return out
+    try:
+        chol = np.linalg.cholesky(covariances)
+    except np.linalg.LinAlgError:
+        bad = next(k for k in range(covariances.shape[0]) if not _is_positive_definite(covariances[k]))
+        raise ValueError(
+            f"{name}[{bad}] is not positive definite (a singular cluster); "
+            "increase reg_covar, the covariance floor"
+        ) from None
+    # One batched call (per-component LAPACK calls cost more than the maths at this size).
+    eye = np.broadcast_to(np.eye(covariances.shape[-1]), covariances.shape)
+    return np.triu(np.swapaxes(np.linalg.solve(chol, eye), 1, 2))
+
+
+def _is_positive_definite(matrix: np.ndarray) -> bool:
+    try:
+        np.linalg.cholesky(matrix)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+def _logsumexp(values: np.ndarray, axis: int = 1, keepdims: bool = False) -> np.ndarray:
+    """log sum exp along ``axis`` (rows of finite log densities; cheaper than SciPy's on small arrays)."""
+    top = values.max(axis=axis, keepdims=True)
+    out = top + np.log(np.exp(values - top).sum(axis=axis, keepdims=True))
+    return out if keepdims else np.squeeze(out, axis=axis)
 
 
 def _log_const(weights: np.ndarray, prec_chol: np.ndarray) -> np.ndarray:
@@ -580,7 +591,7 @@ class GaussianMixture:
 
     def score_samples(self, X: np.ndarray) -> np.ndarray:
         """Log density log pi(x) of every row of X (N, d); returns (N,) nats."""
-        return logsumexp(self._log_joint(X), axis=1)
+        return _logsumexp(self._log_joint(X), axis=1)
 
     def score(self, X: np.ndarray, sample_weight: np.ndarray | None = None) -> float:
         """Weighted mean log density ``sum q log pi(x) / sum q``, nats."""
@@ -591,7 +602,7 @@ class GaussianMixture:
     def predict_proba(self, X: np.ndarray) -> np.ndarray:
         """Responsibilities alpha(z_nk) (Eq. 4.8.8), shape (N, K)."""
         log_joint = self._log_joint(X)
-        return np.exp(log_joint - logsumexp(log_joint, axis=1, keepdims=True))
+        return np.exp(log_joint - _logsumexp(log_joint, axis=1, keepdims=True))
 
     def predict(self, X: np.ndarray) -> np.ndarray:
         """Most responsible component of every row, shape (N,) int."""
@@ -706,7 +717,7 @@ class GaussianMixture:
             x = x[None, :]
         x = _check_X(x, "x", n_features=len(maps.inputs))
         log_joint = _weighted_log_prob(x, maps.mean_in, maps.prec_chol_in, maps.log_const_in)
-        weights = np.exp(log_joint - logsumexp(log_joint, axis=1, keepdims=True))
+        weights = np.exp(log_joint - _logsumexp(log_joint, axis=1, keepdims=True))
         diff = x[:, None, :] - maps.mean_in[None, :, :]
         means = maps.mean_out[None, :, :] + np.einsum("koi,nki->nko", maps.gain, diff)
         return GMRConditional(weights, means, maps.covariances.copy())
