@@ -152,7 +152,7 @@ class ImportOptions:
         The wrench is in the sensor frame, rigidly attached to the tracked body: rotate it by the
         tracked orientation into the target frame (needs poses). Default False (already in the wall frame).
     smoothing : float
-        Half-width (s) of the local quadratic fit used to differentiate poses (default 0.03 s).
+        Half-width (s) of the local quadratic fit used to differentiate poses (default 0.05 s).
     differentiate : bool
         Ignore any twist topic and differentiate the poses (default False).
     truncate : bool
@@ -171,7 +171,7 @@ class ImportOptions:
     bias_window: float = 0.2
     still_speed: float = 0.01
     rotate_wrench: bool = False
-    smoothing: float = 0.03
+    smoothing: float = 0.05
     differentiate: bool = False
     truncate: bool = False
     meta: Mapping = field(default_factory=dict)
