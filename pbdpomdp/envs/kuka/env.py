@@ -111,6 +111,7 @@ class SocketPhysics(dm_mujoco.Physics):
         plug_body = model.site_bodyid[self._site]
         self._plug_geoms = np.array([g for g in range(model.ngeom) if model.geom_bodyid[g] == plug_body
                                      and model.geom_contype[g]])
+        self._plug_geom_set = set(int(g) for g in self._plug_geoms)
         self._socket_geoms = np.array([g for g in range(model.ngeom)
                                        if (model.geom(g).name or "").startswith("socket")])
         self._torque_limit = np.abs(model.actuator_ctrlrange[:, 1]).copy() if mode == "arm" else None
@@ -136,6 +137,10 @@ class SocketPhysics(dm_mujoco.Physics):
         data.ctrl[:] = 0.0
         data.qfrc_applied[:] = 0.0
         mujoco.mj_forward(model, data)
+        touching = self._plug_touching()
+        if touching:
+            raise ValueError(f"start {np.round(position, 4).tolist()} puts the plug in contact: {touching}; "
+                             "start in free space (the sensor is tared there)")
         self.failure_ = None
         self.saturated_ = False
         self._last_good = None
@@ -224,6 +229,17 @@ class SocketPhysics(dm_mujoco.Physics):
         plug = np.isin(geoms, self._plug_geoms)
         socket = np.isin(geoms, self._socket_geoms)
         return bool(np.any((plug[:, 0] & socket[:, 1]) | (plug[:, 1] & socket[:, 0])))
+
+    def _plug_touching(self) -> str:
+        """The plug's geoms in contact now and what they touch ('' if none)."""
+        model, data = self.model.ptr, self.data.ptr
+        names = set()
+        for i in range(data.ncon):
+            g1, g2 = int(data.contact.geom1[i]), int(data.contact.geom2[i])
+            for mine, other in ((g1, g2), (g2, g1)):
+                if mine in self._plug_geom_set:
+                    names.add(f"{model.geom(mine).name} on {model.geom(other).name or other}")
+        return ", ".join(sorted(names))
 
     def is_connected(self, depth: float) -> bool:
         """Every tip within ``HOLE_RADIUS`` of its hole's axis and ``depth`` m below the hole face."""
