@@ -1,0 +1,117 @@
+"""`pbdpomdp teachers` and `pbdpomdp import` end to end (the teachers' protocol is replaced by a stub
+returning small synthetic demonstrations, so these tests do not depend on the simulated teachers)."""
+from __future__ import annotations
+
+import json
+import sys
+import types
+
+import numpy as np
+import pytest
+
+from pbdpomdp.cli import main
+from pbdpomdp.io.dataset import DemoSet
+from pbdpomdp.io.rosbag import export_bag
+from tests.io.synthetic import make_demo
+
+
+@pytest.fixture
+def protocol(monkeypatch):
+    """A stub of pbdpomdp.envs.teachers.run_protocol(seed, trials=..., progress=...) -> DemoSet."""
+    calls = []
+
+    def run_protocol(seed, *, trials=15, progress=None):
+        calls.append({"seed": seed, "trials": trials})
+        demos = []
+        for i in range(2 * trials):
+            demos.append(make_demo(seed + i, steps=40, meta={"teacher": i % 2 + 1, "trial": i,
+                                                           "socket": "AB"[i % 2], "success": i != 1}))
+            if progress is not None:
+                progress(1)
+        return DemoSet(demos, {"seed": seed, "source": "stub"})
+
+    module = types.ModuleType("pbdpomdp.envs.teachers")
+    module.run_protocol = run_protocol
+    monkeypatch.setitem(sys.modules, "pbdpomdp.envs.teachers", module)
+    return calls
+
+
+def test_teachers_npz(protocol, tmp_path, capsys):
+    assert main(["teachers", "--out", str(tmp_path / "out"), "--seed", "5", "--trials", "2"]) == 0
+    assert protocol == [{"seed": 5, "trials": 2}]
+    demos = DemoSet.load(tmp_path / "out" / "teachers.npz")
+    assert len(demos) == 4 and demos.meta == {"seed": 5, "source": "stub"}
+    assert "4 demonstrations (3 successful, seed 5)" in capsys.readouterr().out
+    assert main(["teachers", "--out", str(tmp_path / "out"), "--trials", "2"]) == 2  # exists: refused
+    assert "exists already" in capsys.readouterr().err
+    assert main(["teachers", "--out", str(tmp_path / "out"), "--trials", "2", "--overwrite"]) == 0
+
+
+@pytest.mark.parametrize("fmt", ["ros1", "ros2"])
+def test_teachers_bags_then_import_round_trip(protocol, tmp_path, capsys, fmt):
+    out = tmp_path / "bags"
+    assert main(["teachers", "--out", str(out), "--format", fmt, "--storage", "mcap", "--trials", "1", "--seed", "3"]) == 0
+    index = json.loads((out / "index.json").read_text())
+    assert [entry["meta"]["trial"] for entry in index["bags"]] == [0, 1]
+    target = tmp_path / "imported.npz"
+    assert main(["import", str(out), "--out", str(target)]) == 0
+    assert "2 demonstrations with beliefs written" in capsys.readouterr().out
+    imported = DemoSet.load(target)
+    for i, demo in enumerate(imported):
+        original = make_demo(3 + i, steps=40)
+        np.testing.assert_array_equal(demo.wrench, original.wrench)
+        np.testing.assert_array_equal(demo.velocity, original.velocity)
+        np.testing.assert_array_equal(demo.true_position, original.true_position)
+        assert demo.belief is not None and demo.belief.shape == (40, 4)
+        assert demo.meta["socket"] == "AB"[i] and demo.meta["import"]["velocity_from"] == "twist"
+    # the beliefs are the replay of a point-mass filter on each trial's own socket
+    from pbdpomdp.estimation import PointMassFilter
+    from pbdpomdp.world import World
+
+    direct = imported[1].replace(belief=None).with_beliefs(PointMassFilter(World.default("B")))
+    np.testing.assert_allclose(imported[1].belief, direct.belief)
+
+
+def test_import_reports_bad_files_and_writes_the_good_ones(tmp_path, capsys):
+    folder = tmp_path / "session"
+    folder.mkdir()
+    for i in range(2):
+        export_bag(make_demo(20 + i, steps=40), folder / f"t{i}.bag")
+    (folder / "t9.bag").write_bytes(b"not a bag at all")
+    target = tmp_path / "set.npz"
+    code = main(["import", str(folder), str(tmp_path / "absent.bag"), "--out", str(target), "--socket", "C"])
+    captured = capsys.readouterr()
+    assert code == 1
+    assert f"{folder / 't9.bag'}: cannot read the bag" in captured.err
+    assert "absent.bag does not exist" in captured.err
+    assert "2 demonstrations with beliefs written" in captured.out and "2 bag(s) failed" in captured.out
+    imported = DemoSet.load(target)
+    assert [d.meta["socket"] for d in imported] == ["C", "C"]
+    strict = tmp_path / "strict.npz"
+    assert main(["import", str(folder), "--out", str(strict), "--strict"]) == 1
+    assert not strict.exists() and "nothing written" in capsys.readouterr().err
+    assert main(["import", str(folder / "t9.bag"), "--out", str(strict)]) == 2
+    assert not strict.exists()
+
+
+def test_import_topic_flags_and_transform(tmp_path, capsys):
+    from tests.io.test_rosbag_import import FOREIGN, MOCAP_ROTATION, MOCAP_TRANSLATION, POSE, TRUTH, WRENCH, foreign_bag
+
+    path, tw, _ = foreign_bag(tmp_path / "lab.bag")
+    transform = tmp_path / "mocap.json"
+    transform.write_text(json.dumps({"rotation": MOCAP_ROTATION.as_matrix().tolist(),
+                                     "translation": MOCAP_TRANSLATION.tolist()}))
+    target = tmp_path / "lab.npz"
+    assert main(["import", str(path), "--out", str(target)]) == 2
+    assert "no wrench topic '/ft_sensor/wrench'; topics present" in capsys.readouterr().err
+    args = ["import", str(path), "--out", str(target), "--wrench-topic", WRENCH, "--pose-topic", POSE,
+            "--transform", str(transform), "--no-beliefs"]
+    assert main(args) == 0
+    demo = DemoSet.load(target)[0]
+    assert demo.belief is None and len(demo) == len(tw)
+    assert np.abs(demo.true_position - TRUTH.position(tw)).max() < 6e-4
+    assert demo.meta["import"]["transform"] == FOREIGN.transform.tolist()
+    assert main(args[:-1] + ["--twist-topic", "/nothing"]) == 2
+    assert "no twist topic '/nothing'" in capsys.readouterr().err
+    assert main(["import", str(path), "--out", str(tmp_path / "x.txt")]) == 2
+    assert "--out must be a .npz file" in capsys.readouterr().err
