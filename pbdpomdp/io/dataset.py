@@ -429,7 +429,8 @@ class DemoSet(Sequence):
                 if not hasattr(archive, "files"):
                     raise ValueError("it holds a single .npy array, not an .npz archive")
                 members = {name: archive[name] for name in archive.files}
-        except (OSError, EOFError, ValueError, zipfile.BadZipFile, zlib.error, KeyError) as error:
+        except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile, zlib.error, NotImplementedError,
+                RuntimeError) as error:  # what zipfile and numpy raise for damaged archives
             raise ValueError(f"{path} is not a readable DemoSet file (corrupt or truncated?): {error}") from None
         if "metadata" not in members:
             raise ValueError(f"{path} is not a DemoSet file: no 'metadata' member (members: {sorted(members)})")

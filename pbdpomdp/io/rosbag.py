@@ -50,7 +50,7 @@ import os
 import shutil
 import tempfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -196,14 +196,17 @@ class ImportOptions:
 def _integrate_orientation(omega: np.ndarray, dt: np.ndarray) -> np.ndarray:
     """Quaternions (T, 4) xyzw of q_t = exp(ω_t Δt_t) ⊗ q_{t−1}, q_{−1} = identity (world-frame ω)."""
     quats = np.empty((len(omega), 4))
-    current = Rotation.identity()
     if not np.any(omega):
-        quats[:] = current.as_quat()
+        quats[:] = [0.0, 0.0, 0.0, 1.0]
         return quats
-    steps = Rotation.from_rotvec(omega * dt[:, None])
-    for t in range(len(omega)):
-        current = steps[t] * current
-        quats[t] = current.as_quat()
+    x, y, z, w = 0.0, 0.0, 0.0, 1.0
+    for t, (a, b, c, d) in enumerate(Rotation.from_rotvec(omega * dt[:, None]).as_quat().tolist()):
+        # Hamilton product (a, b, c, d) ⊗ (x, y, z, w), scalar last; renormalised against drift
+        x, y, z, w = (d * x + a * w + b * z - c * y, d * y - a * z + b * w + c * x,
+                      d * z + a * y - b * x + c * w, d * w - a * x - b * y - c * z)
+        norm = math.sqrt(x * x + y * y + z * z + w * w)
+        x, y, z, w = x / norm, y / norm, z / norm, w / norm
+        quats[t] = (x, y, z, w)
     return quats
 
 
@@ -576,11 +579,12 @@ def _read(path: Path, options: ImportOptions) -> tuple[dict[str, _Stream], dict 
             reader.close()
         except Exception:  # pragma: no cover - closing a damaged reader
             pass
-    streams = {
-        role: _Stream(wanted[role][0], wanted[role][1], np.array(stamps[role], dtype=np.int64),
-                      np.array(rows[role], dtype=float))
-        for role in wanted
-    }
+    streams = {}
+    for role, (topic, msgtype) in wanted.items():
+        if not rows[role]:
+            raise BagError(path, f"{role} topic {topic!r} yielded no messages although the bag's index lists "
+                                 f"{topics[topic].msgcount} (corrupt?)")
+        streams[role] = _Stream(topic, msgtype, np.array(stamps[role], dtype=np.int64), np.array(rows[role], dtype=float))
     return streams, _parse_meta(path, meta_text), {t: i.msgtype for t, i in topics.items()}
 
 
@@ -671,9 +675,12 @@ def _motion(path: Path, streams: dict[str, _Stream], targets: np.ndarray, dt: np
         times = (pose.stamps - pose.stamps[0]) * 1e-9
         rel = (targets - pose.stamps[0]) * 1e-9
         positions = pose.values[:, :3]
-        norms = np.linalg.norm(pose.values[:, 3:], axis=1)
-        if np.any(norms < 1e-6):
-            raise BagError(path, f"pose topic {pose.topic!r}: {int(np.sum(norms < 1e-6))} orientation(s) are zero quaternions")
+        with np.errstate(over="ignore"):
+            norms = np.linalg.norm(pose.values[:, 3:], axis=1)
+        bad = ~(np.isfinite(norms) & (norms > 1e-6))
+        if np.any(bad):
+            raise BagError(path, f"pose topic {pose.topic!r}: {int(np.sum(bad))} orientation(s) are not valid quaternions "
+                                 f"(zero or overflowing norm), the first at sample {int(np.argmax(bad))}")
         rotations = Rotation.from_quat(pose.values[:, 3:] / norms[:, None])
         if rotation is not None:
             positions = positions @ rotation.T + translation
@@ -742,8 +749,6 @@ def import_bag(path: str | os.PathLike, options: ImportOptions | None = None, **
     path = Path(path)
     options = ImportOptions() if options is None else options
     if overrides:
-        from dataclasses import replace
-
         options = replace(options, **overrides)
     if not path.exists():
         raise FileNotFoundError(f"bag {path} does not exist")
