@@ -66,7 +66,10 @@ def _bar(total: int | None, desc: str):
 
 # -- teachers -----------------------------------------------------------------------------------
 def _run_protocol(seed: int, trials: int | None, bar) -> "DemoSet":  # noqa: F821
-    from pbdpomdp.envs.teachers import run_protocol
+    try:
+        from pbdpomdp.envs.teachers import run_protocol
+    except ImportError as error:
+        raise ValueError(f"the simulated teachers are not available ({error})") from None
 
     parameters = inspect.signature(run_protocol).parameters
     kwargs = {}
@@ -151,8 +154,8 @@ def _options(args: argparse.Namespace):
 
 
 def run_import(args: argparse.Namespace) -> int:
-    from pbdpomdp.estimation import PointMassFilter
-    from pbdpomdp.io.dataset import DemoSet
+    from pbdpomdp.estimation import Grid, PointMassFilter
+    from pbdpomdp.io.dataset import DEFAULT_PRIOR, DemoSet
     from pbdpomdp.io.rosbag import find_bags, import_bags
     from pbdpomdp.world import World
 
@@ -170,13 +173,16 @@ def run_import(args: argparse.Namespace) -> int:
         filters: dict[str, PointMassFilter] = {}
         with _bar(len(demos), "beliefs") as bar:
             for i, demo in enumerate(demos):
+                if "socket" not in demo.meta:
+                    print(f"pbdpomdp import: {demo.meta['import']['file']}: no socket in its metadata; beliefs "
+                          "computed for socket A (pass --socket to choose)", file=sys.stderr)
                 socket = str(demo.meta.get("socket", "A"))
                 if socket not in SOCKET_KINDS:
                     errors.append((Path(demo.meta["import"]["file"]), ValueError(f"unknown socket {socket!r} in its metadata")))
                     demos[i] = None
                     continue
                 if socket not in filters:
-                    filters[socket] = PointMassFilter(World.default(socket))
+                    filters[socket] = PointMassFilter(World.default(socket), Grid.standard())
                 demos[i] = demo.with_beliefs(filters[socket], rng=np.random.default_rng(i))
                 bar.update(1)
         demos = [d for d in demos if d is not None]
@@ -191,6 +197,9 @@ def run_import(args: argparse.Namespace) -> int:
         return 1
     meta = {"sources": [str(p) for p in args.paths], "options": {
         k: v for k, v in vars(args).items() if k not in ("func", "paths", "out", "transform") and not callable(v)}}
+    if not args.no_beliefs:
+        meta["beliefs"] = {"filter": "PointMassFilter", "grid": Grid.standard().to_json(),
+                           "prior": DEFAULT_PRIOR.to_json(), "sockets": "each demonstration's meta['socket'] (A if absent)"}
     DemoSet(demos, meta).save(args.out)
     beliefs = "without" if args.no_beliefs else "with"
     print(f"{len(demos)} demonstrations {beliefs} beliefs written to {args.out}"

@@ -66,10 +66,20 @@ _OPTIONAL = {"belief": 4, "true_position": 3}
 _WIDTHS = {"velocity": 3, "angular_velocity": 3, "wrench": 6}
 
 
+def _builtin(value: Any) -> Any:
+    """NumPy scalars and arrays as Python numbers and lists (for metadata made with NumPy)."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"Object of type {type(value).__name__} is not JSON serializable")
+
+
 def _json_copy(value: Any, name: str) -> Any:
-    """A deep copy of ``value`` through JSON; ValueError naming ``name`` if it is not JSON-able."""
+    """A deep copy of ``value`` through JSON (NumPy scalars/arrays become numbers/lists); ValueError
+    naming ``name`` if it is not JSON-able."""
     try:
-        return json.loads(json.dumps(value, allow_nan=False))
+        return json.loads(json.dumps(value, allow_nan=False, default=_builtin))
     except (TypeError, ValueError) as error:
         raise ValueError(f"{name} must be JSON-able (str/int/float/bool/None, lists, dicts): {error}") from None
 

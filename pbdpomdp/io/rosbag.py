@@ -15,7 +15,9 @@ sample time (header stamp = bag time = ``epoch`` + t):
 * ``/optitrack/plug/twist`` ``geometry_msgs/TwistStamped`` — the measured ẋ and ω (optional, default on);
 * ``/demonstration/meta`` ``std_msgs/String`` — one JSON message at the first stamp:
   ``{"format": "pbdpomdp.demonstration", "version": 1, "meta": {...}, "time_origin_ns",
-  "edge_time", "connected_time", "pose_source", "wrench_tared", "frame"}``.
+  "edge_time", "connected_time", "pose_source", "wrench_tared", "frame"}``. A Demonstration's
+  wrench is tared (the environments' contract), so ``wrench_tared`` is true and the import of our own
+  bags removes no bias; ``time_origin_ns`` lets the import restore the demonstration's own times.
 
 Import (:func:`import_bag`, :func:`import_bags`), topics configurable (:class:`ImportOptions`):
 

@@ -88,6 +88,7 @@ def test_import_reports_bad_files_and_writes_the_good_ones(tmp_path, capsys):
     imported = DemoSet.load(target)
     assert [d.meta["socket"] for d in imported] == ["C", "C"]
     strict = tmp_path / "strict.npz"
+    assert imported.meta["beliefs"]["filter"] == "PointMassFilter"
     assert main(["import", str(folder), "--out", str(strict), "--strict"]) == 1
     assert not strict.exists() and "nothing written" in capsys.readouterr().err
     assert main(["import", str(folder / "t9.bag"), "--out", str(strict)]) == 2
@@ -106,6 +107,10 @@ def test_import_topic_flags_and_transform(tmp_path, capsys):
     assert "no wrench topic '/ft_sensor/wrench'; topics present" in capsys.readouterr().err
     args = ["import", str(path), "--out", str(target), "--wrench-topic", WRENCH, "--pose-topic", POSE,
             "--transform", str(transform), "--no-beliefs"]
+    assert main(args) == 0
+    assert "beliefs" not in DemoSet.load(target).meta
+    assert main(args[:-1]) == 0  # with beliefs: the bag names no socket, so A is used and said
+    assert "no socket in its metadata; beliefs computed for socket A" in capsys.readouterr().err
     assert main(args) == 0
     demo = DemoSet.load(target)[0]
     assert demo.belief is None and len(demo) == len(tw)

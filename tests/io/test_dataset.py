@@ -35,6 +35,9 @@ def test_meta_is_a_deep_json_copy(demo):
     d = demo.replace(meta=meta)
     meta["nested"]["a"].append(3)
     assert d.meta == {"teacher": 3, "nested": {"a": [1, 2]}}
+    numpy_meta = demo.replace(meta={"teacher": np.int64(4), "success": np.bool_(True), "start": np.array([0.4, 0.1])})
+    assert numpy_meta.meta == {"teacher": 4, "success": True, "start": [0.4, 0.1]}
+    assert type(numpy_meta.meta["teacher"]) is int and type(numpy_meta.meta["success"]) is bool
     with pytest.raises(ValueError, match="meta must be JSON-able"):
         demo.replace(meta={"bad": object()})
     with pytest.raises(ValueError, match="meta must be JSON-able"):
