@@ -1,0 +1,405 @@
+r"""The search's Cartesian control law (§4.5, §4.5.1) and the agent that runs it.
+
+**Direction** (Eq. 4.5.1-4.5.3). The GMM policy conditions pi(xdot, b) on the belief to get the
+mixture pi(xdot | b) = sum_k w_k g(xdot; mu_k, Sigma_k) over normalised velocities. Its plain
+expectation can cancel out between modes, so the direction favours the one currently followed,
+``xdot_c``:
+
+    alpha_k = w_k exp(-arccos(<xdot_c, mu_k / ||mu_k||>))                       (Eq. 4.5.2)
+    xdot    = sum_k (alpha_k / sum_j alpha_j) mu_k,  then normalised            (Eq. 4.5.3)
+
+When the followed mode vanishes — its alignment-weighted support ``sum_k alpha_k`` (in
+``[e^-pi, 1]``) falls below ``mode_threshold``, by default ``e^{-pi/2}``: on average no mode
+within 90 degrees of it — or when there is none yet, a new mode k is sampled from the
+conditional weights ``w`` (injected generator) and ``mu_k / ||mu_k||`` becomes ``xdot_c``.
+
+**Force modulation** (Eq. 4.5.4). With c(F) = clip(F / 5 N, -1, 1) and F the environment's force
+on the plug (wall frame),
+
+    xdot <- R_y(-c(F_z) pi/2) R_z(c(F_y) pi/2) xdot
+
+a lateral force opposing the motion turns the direction toward +x, off the surface, so the plug
+climbs the edge it is pushing against (5 N: a quarter turn). The chapter prints ``R_y(c(F_z) pi/2)``;
+with the right-handed R_y of our frame (+x out of the wall, +z up) that sign would turn an upward
+motion blocked from above into the wall, so we flip it to keep the stated purpose.
+
+**Speed** (Eq. 4.5.5, with the min/max read as a clip): ``nu = clip(K_p ||x_g - x_hat||, beta_1,
+beta_2)`` with x_g the socket (the origin of the socket frame) and x_hat the most likely position;
+defaults 0.5-1 cm/s (about 1 cm/s, §4.7).
+
+**Hybrid force control** (§4.5.1). On surface contact the x component of the command regulates the
+sensed force toward 3 N along -x: ``v_x = -k_F (3 N - F_x) + nu max(xdot_x, 0)`` (the second term
+keeps the lift of the edge modulation); off contact the direction is followed. Above 8 N the
+lateral command stops and the plug backs off.
+"""
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from pbdpomdp.policy.base import BasePolicy, unit
+from pbdpomdp.policy.gmm import GaussianMixture
+from pbdpomdp.world import ContactFeature
+
+__all__ = [
+    "ControllerConfig",
+    "GMMPolicy",
+    "SearchAgent",
+    "SearchController",
+    "alignment_weights",
+    "favoured_expectation",
+    "force_modulation",
+]
+
+#: Metadata tag of a saved GMMPolicy.
+POLICY_TAG = "pbdpomdp.GMMPolicy"
+
+
+def _unit_rows(vectors: np.ndarray) -> np.ndarray:
+    norms = np.linalg.norm(vectors, axis=-1, keepdims=True)
+    return np.divide(vectors, norms, out=np.zeros_like(vectors), where=norms > 1e-12)
+
+
+def alignment_weights(weights: np.ndarray, means: np.ndarray, current: np.ndarray) -> np.ndarray:
+    """Unnormalised alignment weights alpha_k of Eq. 4.5.2.
+
+    Parameters
+    ----------
+    weights : (K,) array
+        Conditional component weights w_k (summing to 1).
+    means : (K, 3) array
+        Conditional means mu_k (a zero mean counts as perpendicular).
+    current : (3,) unit array
+        The direction followed.
+
+    Returns
+    -------
+    (K,) array
+        ``w_k exp(-angle(current, mu_k))``; their sum is the followed mode's support.
+    """
+    cosine = np.clip(_unit_rows(np.asarray(means, dtype=np.float64)) @ current, -1.0, 1.0)
+    return np.asarray(weights, dtype=np.float64) * np.exp(-np.arccos(cosine))
+
+
+def favoured_expectation(weights: np.ndarray, means: np.ndarray, current: np.ndarray) -> np.ndarray:
+    """Direction-favouring expectation of Eq. 4.5.3 (unit (3,) vector)."""
+    alpha = alignment_weights(weights, means, current)
+    total = alpha.sum()
+    if total <= 0.0:
+        return np.array(current, dtype=np.float64)
+    expectation = (alpha / total) @ means
+    return unit(expectation, fallback=unit(means[int(np.argmax(alpha))], fallback=current))
+
+
+def _rotation_y(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _rotation_z(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def force_modulation(direction: np.ndarray, force: np.ndarray, force_scale: float = 5.0) -> np.ndarray:
+    """Eq. 4.5.4: rotate ``direction`` (3,) toward +x by the lateral force (3,) N on the plug."""
+    c_y = float(np.clip(force[1] / force_scale, -1.0, 1.0))
+    c_z = float(np.clip(force[2] / force_scale, -1.0, 1.0))
+    return _rotation_y(-c_z * math.pi / 2) @ _rotation_z(c_y * math.pi / 2) @ np.asarray(direction, dtype=np.float64)
+
+
+def _check_vector(value: Any, size: int, name: str) -> np.ndarray:
+    try:
+        out = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a ({size},) real vector, got {value!r}") from None
+    if out.shape != (size,) or not np.all(np.isfinite(out)):
+        raise ValueError(f"{name} must be a finite ({size},) vector, got {value!r}")
+    return out
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Gains and limits of the search's control law (SI units).
+
+    Attributes
+    ----------
+    force_scale : float
+        F at which c(F) of Eq. 4.5.4 saturates, N (5 N: a quarter turn).
+    modulate : bool
+        Apply the force modulation of Eq. 4.5.4.
+    force_target : float
+        Contact force held along -x on surface contact, N (3 N).
+    force_gain : float
+        Proportional gain k_F of the force regulation, (m/s)/N.
+    force_limit : float
+        Above this force norm the lateral command stops and the plug backs off, N (8 N).
+    speed_gain : float
+        K_p of Eq. 4.5.5, 1/s.
+    min_speed, max_speed : float
+        beta_1 and beta_2 of Eq. 4.5.5, m/s.
+    dt : float
+        Step used for the filter's prediction when observations carry no usable time, s.
+    """
+
+    force_scale: float = 5.0
+    modulate: bool = True
+    force_target: float = 3.0
+    force_gain: float = 0.002
+    force_limit: float = 8.0
+    speed_gain: float = 0.1
+    min_speed: float = 0.005
+    max_speed: float = 0.01
+    dt: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("force_scale", "force_gain", "force_limit", "speed_gain", "min_speed", "max_speed", "dt"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+        if not (math.isfinite(self.force_target) and 0 <= self.force_target < self.force_limit):
+            raise ValueError(f"force_target must be in [0, force_limit), got {self.force_target!r}")
+        if self.min_speed > self.max_speed:
+            raise ValueError(f"min_speed ({self.min_speed}) must not exceed max_speed ({self.max_speed})")
+
+
+class SearchController:
+    """Force modulation (Eq. 4.5.4), speed law (Eq. 4.5.5) and hybrid force control (§4.5.1).
+
+    Parameters
+    ----------
+    config : ControllerConfig, optional
+    """
+
+    def __init__(self, config: ControllerConfig | None = None) -> None:
+        if config is None:
+            config = ControllerConfig()
+        if not isinstance(config, ControllerConfig):
+            raise ValueError(f"config must be a ControllerConfig, got {type(config).__name__}")
+        self.config = config
+
+    def speed(self, position: np.ndarray) -> float:
+        """nu of Eq. 4.5.5 for the believed socket-frame position (3,) m; m/s."""
+        cfg = self.config
+        distance = float(np.linalg.norm(_check_vector(position, 3, "position")))
+        return float(np.clip(cfg.speed_gain * distance, cfg.min_speed, cfg.max_speed))
+
+    def command(self, direction: np.ndarray, wrench: np.ndarray, feature: int, position: np.ndarray) -> np.ndarray:
+        """Velocity command (3,) m/s, wall frame.
+
+        Parameters
+        ----------
+        direction : (3,) unit array
+            The policy's direction.
+        wrench : (6,) array
+            Sensed [F (N), tau (N m)] on the plug, wall frame.
+        feature : int
+            Contact feature code (0..31).
+        position : (3,) array
+            Believed socket-frame position x_hat, m (for the speed law).
+        """
+        cfg = self.config
+        direction = _check_vector(direction, 3, "direction")
+        force = _check_vector(wrench, 6, "wrench")[:3]
+        if not (isinstance(feature, (int, np.integer)) and 0 <= int(feature) <= 31):
+            raise ValueError(f"feature must be an int code in 0..31, got {feature!r}")
+        if cfg.modulate:
+            direction = force_modulation(direction, force, cfg.force_scale)
+        nu = self.speed(position)
+        command = nu * direction
+        regulation = float(np.clip(-cfg.force_gain * (cfg.force_target - force[0]), -cfg.max_speed, cfg.max_speed))
+        if float(np.linalg.norm(force)) > cfg.force_limit:
+            command = np.array([max(regulation, 0.0), 0.0, 0.0])
+        elif int(feature) & ContactFeature.SURFACE:
+            command[0] = regulation + nu * max(direction[0], 0.0)
+        return command
+
+
+class GMMPolicy(BasePolicy):
+    """The GMM (or Q-EM) belief policy pi_theta1: GMR of xdot on b with Eq. 4.5.2-4.5.3.
+
+    Parameters
+    ----------
+    model : GaussianMixture
+        Fitted mixture over the normalised velocity and the socket-frame belief.
+    velocity_indices : sequence of 3 int, default (0, 1, 2)
+        Columns of the normalised velocity xdot in the model.
+    belief_indices : sequence of 4 int, default (3, 4, 5, 6)
+        Columns of b = [x_map, H].
+    mode_threshold : float, default exp(-pi/2)
+        A followed mode whose support ``sum_k alpha_k`` falls below this vanishes.
+    metadata : mapping, optional
+        JSON-able description stored by :meth:`save` (e.g. how it was learned).
+    """
+
+    def __init__(
+        self,
+        model: GaussianMixture,
+        *,
+        velocity_indices: Sequence[int] = (0, 1, 2),
+        belief_indices: Sequence[int] = (3, 4, 5, 6),
+        mode_threshold: float = math.exp(-math.pi / 2),
+        metadata: Mapping[str, Any] | None = None,
+    ) -> None:
+        if not isinstance(model, GaussianMixture) or not hasattr(model, "means_"):
+            raise ValueError("model must be a fitted GaussianMixture")
+        velocity_indices = tuple(int(i) for i in velocity_indices)
+        belief_indices = tuple(int(i) for i in belief_indices)
+        if len(velocity_indices) != 3 or len(belief_indices) != 4:
+            raise ValueError("velocity_indices must name 3 columns and belief_indices 4")
+        if sorted(velocity_indices + belief_indices) != list(range(model.n_features_in_)):
+            raise ValueError(
+                f"velocity_indices {velocity_indices} and belief_indices {belief_indices} must split the "
+                f"model's {model.n_features_in_} columns"
+            )
+        if not (math.exp(-math.pi) <= mode_threshold <= 1.0):
+            raise ValueError(f"mode_threshold must be in [exp(-pi), 1], got {mode_threshold!r}")
+        self.model = model
+        self.velocity_indices = velocity_indices
+        self.belief_indices = belief_indices
+        self.mode_threshold = float(mode_threshold)
+        self.metadata = dict(metadata or {})
+        # condition() returns the outputs in increasing column order; reorder to (x, y, z).
+        outputs = sorted(velocity_indices)
+        self._order = [outputs.index(i) for i in velocity_indices]
+        self.mode_switches_ = 0
+
+    def _reset(self, rng: np.random.Generator | None) -> None:
+        self.mode_switches_ = 0
+
+    def conditional(self, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Weights (K,) and means (K, 3) of pi(xdot | b), Eq. 4.5.1."""
+        result = self.model.condition(self.belief_indices, np.asarray(b, dtype=np.float64)[None, :])
+        return result.weights[0], result.means[0][:, self._order]
+
+    def _direction(self, b: np.ndarray, current: np.ndarray | None) -> np.ndarray:
+        weights, means = self.conditional(b)
+        if current is None or alignment_weights(weights, means, current).sum() < self.mode_threshold:
+            k = int(self._require_rng().choice(weights.size, p=weights / weights.sum()))
+            fallback = current if current is not None else np.array([-1.0, 0.0, 0.0])
+            current = unit(means[k], fallback=fallback)
+            self.mode_switches_ += 1
+        return favoured_expectation(weights, means, current)
+
+    # ------------------------------------------------------------------ persistence
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the policy (its mixture and column roles) to ``path`` (.npz + JSON, no pickle)."""
+        meta = {
+            "policy": POLICY_TAG,
+            "velocity_indices": list(self.velocity_indices),
+            "belief_indices": list(self.belief_indices),
+            "mode_threshold": self.mode_threshold,
+            "frame": "socket",
+            "info": self.metadata,
+        }
+        self.model.save(path, metadata=meta)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "GMMPolicy":
+        """Read a policy written by :meth:`save` (ValueError if the file holds another model)."""
+        model = GaussianMixture.load(path)
+        meta = model.metadata_
+        if meta.get("policy") != POLICY_TAG:
+            raise ValueError(f"{path} holds a mixture but not a GMMPolicy (metadata policy={meta.get('policy')!r})")
+        try:
+            return cls(
+                model,
+                velocity_indices=meta["velocity_indices"],
+                belief_indices=meta["belief_indices"],
+                mode_threshold=meta["mode_threshold"],
+                metadata=meta.get("info", {}),
+            )
+        except (KeyError, TypeError) as error:
+            raise ValueError(f"{path}: invalid policy metadata: {error}") from None
+
+
+class SearchAgent:
+    """Filter + policy + controller: turns each observation into a velocity command (Fig. 4.12).
+
+    Parameters
+    ----------
+    filter : Filter
+        A Bayes filter (``reset``, ``predict``, ``update``, ``belief``; contracts.md).
+    policy : Policy
+        A search policy in the socket frame.
+    controller : SearchController, optional
+    world : World
+        Gives ``socket_position``: the belief is translated into the socket frame before the policy
+        sees it, so a policy follows the socket when it moves.
+
+    Attributes
+    ----------
+    belief_ : Belief
+        The filter's last belief (wall frame).
+    socket_belief_ : (4,) array
+        The belief vector the policy saw (socket frame).
+    direction_ : (3,) array
+        The policy's last direction (before the force modulation).
+    steps_ : int
+    """
+
+    def __init__(self, filter: Any, policy: Any, controller: SearchController | None = None, world: Any = None) -> None:
+        for method in ("reset", "predict", "update", "belief"):
+            if not callable(getattr(filter, method, None)):
+                raise ValueError(f"filter must implement the Filter protocol (missing {method}())")
+        if not callable(getattr(policy, "direction", None)):
+            raise ValueError("policy must implement direction(b, current)")
+        if world is None or not hasattr(world, "socket_position"):
+            raise ValueError("world must be a World (it gives socket_position)")
+        self.filter = filter
+        self.policy = policy
+        self.controller = controller if controller is not None else SearchController()
+        self.world = world
+        self._socket = np.array(world.socket_position, dtype=np.float64)
+
+    def reset(self, prior: Any, rng: np.random.Generator) -> None:
+        """Reset the filter to ``prior`` and the policy; ``rng`` is split between them."""
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(f"rng must be a np.random.Generator, got {type(rng).__name__}")
+        filter_rng, policy_rng = rng.spawn(2)
+        self.filter.reset(prior, filter_rng)
+        if callable(getattr(self.policy, "reset", None)):
+            self.policy.reset(policy_rng)
+        self._current = np.zeros(3)
+        self._last_time: float | None = None
+        self.steps_ = 0
+
+    def act(self, observation: Mapping[str, Any]) -> np.ndarray:
+        """Update the belief with ``observation`` and return the (3,) velocity command, m/s.
+
+        Uses ``observation["velocity"]`` (m/s), the time step from ``observation["time"]`` (s;
+        ``config.dt`` when absent), ``observation["feature"]`` and ``observation["wrench"]``.
+        """
+        if not hasattr(self, "_current"):
+            raise ValueError("call reset(prior, rng) before act()")
+        for key in ("velocity", "feature", "wrench"):
+            if key not in observation:
+                raise ValueError(f"observation has no {key!r} entry")
+        velocity = _check_vector(observation["velocity"], 3, 'observation["velocity"]')
+        time = observation.get("time")
+        if self._last_time is None:
+            dt = None if time is not None else self.controller.config.dt
+        else:
+            dt = float(time) - self._last_time if time is not None else self.controller.config.dt
+            if not dt > 0:
+                raise ValueError(f'observation["time"] must increase between steps, got dt = {dt!r}')
+        if time is not None:
+            self._last_time = float(time)
+        if dt is not None:
+            self.filter.predict(velocity, dt)
+        feature = int(observation["feature"])
+        self.filter.update(feature)
+        self.belief_ = self.filter.belief()
+        b = np.array(self.belief_.as_vector(), dtype=np.float64)
+        b[:3] -= self._socket
+        self.socket_belief_ = b
+        direction = np.asarray(self.policy.direction(b.copy(), self._current.copy()), dtype=np.float64)
+        self.direction_ = direction
+        self._current = direction
+        self.steps_ += 1
+        return self.controller.command(direction, observation["wrench"], feature, b[:3])
