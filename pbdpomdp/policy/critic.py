@@ -127,8 +127,12 @@ class LocallyWeightedRegression:
             raise ValueError(f"fit must be one of {_FITS}, got {self.fit_kind!r}")
         return bandwidth
 
-    def fit(self, inputs: np.ndarray, targets: np.ndarray | None = None) -> "LocallyWeightedRegression":
-        """Store the data points ``inputs`` (M, d) and their ``targets`` (M,) (zeros if None)."""
+    def fit(
+        self, inputs: np.ndarray, targets: np.ndarray | None = None, sample_weight: np.ndarray | None = None
+    ) -> "LocallyWeightedRegression":
+        """Store the data points ``inputs`` (M, d), their ``targets`` (M,) (zeros if None) and
+        optional non-negative ``sample_weight`` (M,) that multiply the kernel weights (a query whose
+        neighbours all have zero weight falls back to the plain kernel weights)."""
         bandwidth = self._check()
         inputs = _check_points(inputs, "inputs", bandwidth.size)
         if targets is None:
@@ -136,8 +140,13 @@ class LocallyWeightedRegression:
         targets = np.asarray(targets, dtype=np.float64)
         if targets.shape != (inputs.shape[0],) or not np.all(np.isfinite(targets)):
             raise ValueError(f"targets must be {inputs.shape[0]} finite values, got shape {targets.shape}")
+        if sample_weight is not None:
+            sample_weight = np.asarray(sample_weight, dtype=np.float64)
+            if sample_weight.shape != targets.shape or not np.all(np.isfinite(sample_weight)) or np.any(sample_weight < 0):
+                raise ValueError(f"sample_weight must be {targets.size} finite non-negative values")
         self.inputs_ = inputs.copy()
         self.targets_ = targets.copy()
+        self.sample_weight_ = None if sample_weight is None else sample_weight.copy()
         self._scale = bandwidth
         self._tree = cKDTree(inputs / bandwidth)
         return self
@@ -171,15 +180,22 @@ class LocallyWeightedRegression:
             distance, index = self._tree.query(z, k=p, workers=-1)
             if p == 1:
                 distance, index = distance[:, None], index[:, None]
-            data[start : start + z.shape[0]] = self._hat_rows(z, scaled_inputs[index], distance)
+            prior = None if self.sample_weight_ is None else self.sample_weight_[index]
+            data[start : start + z.shape[0]] = self._hat_rows(z, scaled_inputs[index], distance, prior)
             columns[start : start + z.shape[0]] = index
         indptr = np.arange(0, n_queries * p + 1, p)
         return sparse.csr_matrix((data.ravel(), columns.ravel(), indptr), shape=(n_queries, M))
 
-    def _hat_rows(self, z: np.ndarray, neighbours: np.ndarray, distance: np.ndarray) -> np.ndarray:
+    def _hat_rows(
+        self, z: np.ndarray, neighbours: np.ndarray, distance: np.ndarray, prior: np.ndarray | None = None
+    ) -> np.ndarray:
         """Hat weights (n, p) for queries ``z`` (n, d) with neighbours (n, p, d) in scaled units."""
         # Gaussian weights relative to the nearest neighbour (no underflow), normalised to unit mass.
         weights = np.exp(-0.5 * (distance**2 - distance[:, :1] ** 2))
+        if prior is not None:
+            weighted = weights * prior
+            empty = weighted.sum(axis=1) <= 0.0
+            weights = np.where(empty[:, None], weights, weighted)
         weights /= weights.sum(axis=1, keepdims=True)
         if self.fit_kind == "constant":
             return weights
@@ -371,8 +387,11 @@ class FittedPolicyEvaluation:
             raise ValueError(f"config must be a CriticConfig, got {type(config).__name__}")
         self.config = config
 
-    def fit(self, transitions: Transitions) -> "FittedPolicyEvaluation":
+    def fit(self, transitions: Transitions, sample_weight: np.ndarray | None = None) -> "FittedPolicyEvaluation":
         """Evaluate the demonstrated policy on ``transitions``; returns self.
+
+        ``sample_weight`` (M,), optional, non-negative, multiplies the LWR kernel weight of each
+        transition's ``b_t`` (used by further rounds of Q-EM to re-evaluate the reweighted data).
 
         Raises
         ------
@@ -389,7 +408,7 @@ class FittedPolicyEvaluation:
             )
         regressor = LocallyWeightedRegression(
             cfg.bandwidth, n_neighbours=cfg.n_neighbours, ridge=cfg.ridge, fit=cfg.fit
-        ).fit(transitions.beliefs)
+        ).fit(transitions.beliefs, sample_weight=sample_weight)
         # Neighbours and weights never change: the hat rows at {b_{t+1}} and {b_t} are computed
         # once, and a sweep is one sparse product.
         hat_next = regressor.hat_matrix(transitions.next_beliefs)

@@ -1,0 +1,326 @@
+r"""Learning the search policies from demonstrations: GMM (PbD-POMDP) and Q-EM (RL-PbD-POMDP), §4.4.
+
+**Data.** Each demonstration (with beliefs; see :meth:`pbdpomdp.io.dataset.DemoSet.with_beliefs`)
+is cut at its connection, and its beliefs are moved into the socket frame
+(``b[:3] -= meta["socket_position"]``, the wall centre when absent). Sample t pairs the belief
+``b_t`` with the velocity that follows it, ``xdot_{t+1}`` (the velocity of sample t+1 covers the
+interval t -> t+1), normalised to unit length: the policy data are the rows
+``[xdot_{t+1} / ||xdot_{t+1}||, b_t]`` (7 columns) of every step whose speed is at least
+``min_speed`` (a standing plug has no direction). Every step, moving or not, is a transition
+``(b_t, r_{t+1}, b_{t+1})`` of the critic, with ``r = 100`` on the step into connection (terminal)
+and 0 otherwise; the last step of a demonstration that does not connect bootstraps.
+
+**GMM** (PbD-POMDP): a mixture pi_theta1(xdot, b) by standard EM, K by BIC.
+
+**Q-EM** (RL-PbD-POMDP, §4.4.2): fitted policy evaluation of the demonstrations
+(:class:`~pbdpomdp.policy.critic.FittedPolicyEvaluation`), TD errors
+``delta_t = r_{t+1} + gamma V(b_{t+1}) - V(b_t)`` rescaled to [0, 1] over the transitions, and the
+mixture (K chosen by BIC with the weights, see :mod:`pbdpomdp.policy.gmm`) fitted by weighted EM
+with these weights on its samples. The chapter does one round of evaluation and improvement; with
+``rounds > 1`` each further round re-evaluates the critic with the LWR kernel weights multiplied by
+the previous round's weights (our heuristic stand-in for evaluating the improved policy from the
+same off-line data) and refits.
+
+**Wrench policy** pi_theta2 (§4.4): a mixture over [omega (3), phi (6)] by standard EM on the
+samples in contact (``||F|| >= wrench_min_force``).
+"""
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Iterable
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+import pbdpomdp
+from pbdpomdp.policy.control import GMMPolicy, WrenchPolicy
+from pbdpomdp.policy.critic import CriticConfig, FittedPolicyEvaluation, Transitions, td_weights
+from pbdpomdp.policy.gmm import GaussianMixture, select_n_components
+
+__all__ = [
+    "LearnConfig",
+    "LearnResult",
+    "PolicyData",
+    "learn_policy",
+    "learn_wrench_policy",
+    "policy_data",
+    "select_teachers",
+]
+
+logger = logging.getLogger(__name__)
+
+METHODS = ("gmm", "qem")
+
+
+def _default_critic() -> CriticConfig:
+    # Kernel std of 1 cm on the position (the chapter's, Fig. 4.8) and 1 nat on the entropy.
+    return CriticConfig(bandwidth=(0.01, 0.01, 0.01, 1.0))
+
+
+@dataclass(frozen=True)
+class LearnConfig:
+    """Settings of policy learning.
+
+    Attributes
+    ----------
+    n_components : int or None
+        Mixture size; None chooses it by BIC among ``bic_candidates``.
+    bic_candidates : tuple of int
+    reg_covar : float
+        Covariance floor (data units squared: the columns mix unit velocities, metres and nats).
+    tol, max_iter, n_init :
+        EM settings (:class:`~pbdpomdp.policy.gmm.GaussianMixture`).
+    min_speed : float
+        Steps slower than this (m/s) are not policy samples.
+    subsample : int
+        Keep every n-th policy sample (the critic always sees every transition).
+    critic : CriticConfig
+        LWR critic and fitted policy evaluation (gamma 0.99).
+    goal_reward : float
+        Reward on connection (100).
+    rounds : int
+        Rounds of evaluation and improvement of Q-EM (1 in the chapter).
+    wrench_min_force : float
+        Contact threshold of the wrench policy's samples, N.
+    """
+
+    n_components: int | None = None
+    bic_candidates: tuple[int, ...] = (5, 10, 15, 20, 30, 40)
+    reg_covar: float = 1e-6
+    tol: float = 1e-4
+    max_iter: int = 300
+    n_init: int = 1
+    min_speed: float = 1e-3
+    subsample: int = 1
+    critic: CriticConfig = field(default_factory=_default_critic)
+    goal_reward: float = 100.0
+    rounds: int = 1
+    wrench_min_force: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.n_components is not None and not (isinstance(self.n_components, int) and self.n_components >= 1):
+            raise ValueError(f"n_components must be None or an int >= 1, got {self.n_components!r}")
+        object.__setattr__(self, "bic_candidates", tuple(int(k) for k in self.bic_candidates))
+        if self.n_components is None and (not self.bic_candidates or min(self.bic_candidates) < 1):
+            raise ValueError(f"bic_candidates must be ints >= 1, got {self.bic_candidates!r}")
+        for name in ("min_speed", "wrench_min_force"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise ValueError(f"{name} must be a finite float >= 0, got {getattr(self, name)!r}")
+        for name in ("subsample", "rounds", "max_iter", "n_init"):
+            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
+                raise ValueError(f"{name} must be an int >= 1, got {getattr(self, name)!r}")
+        if not (math.isfinite(self.goal_reward) and self.goal_reward > 0):
+            raise ValueError(f"goal_reward must be positive, got {self.goal_reward!r}")
+        if not isinstance(self.critic, CriticConfig) or len(self.critic.bandwidth) != 4:
+            raise ValueError("critic must be a CriticConfig over the 4 belief dimensions")
+
+    def to_json(self) -> dict[str, Any]:
+        """The configuration as JSON-able data."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class PolicyData:
+    """Policy samples and critic transitions extracted from demonstrations.
+
+    Attributes
+    ----------
+    X : (N, 7) array
+        Rows ``[xdot / ||xdot|| (3), b (4, socket frame)]``.
+    transitions : Transitions
+        Every step ``(b_t, r_{t+1}, b_{t+1})`` (M >= N).
+    sample_transition : (N,) int array
+        Index of each sample's transition.
+    teacher : (N,) int array
+        Teacher id of each sample (-1 when the metadata has none).
+    """
+
+    X: np.ndarray
+    transitions: Transitions
+    sample_transition: np.ndarray
+    teacher: np.ndarray
+
+
+def select_teachers(demos: Any, teachers: Iterable[int] | None) -> Any:
+    """The demonstrations of the given teachers (all if None); ValueError if none is left."""
+    if teachers is None:
+        return demos
+    wanted = sorted({int(t) for t in teachers})
+    chosen = demos.select(teacher=wanted)
+    if len(chosen) == 0:
+        present = sorted({d.meta.get("teacher") for d in demos if "teacher" in d.meta})
+        raise ValueError(f"no demonstration of teacher(s) {wanted}; the data hold teachers {present}")
+    missing = sorted(set(wanted) - {d.meta["teacher"] for d in chosen})
+    if missing:
+        logger.warning("no demonstration of teacher(s) %s", missing)
+    return chosen
+
+
+def _socket_position(demo: Any) -> np.ndarray:
+    position = np.asarray(demo.meta.get("socket_position", (0.0, 0.0, 0.0)), dtype=np.float64)
+    if position.shape != (3,) or not np.all(np.isfinite(position)):
+        raise ValueError(f"demonstration meta socket_position must be 3 finite numbers, got {position!r}")
+    return position
+
+
+def policy_data(
+    demos: Any, *, teachers: Iterable[int] | None = None, min_speed: float = 1e-3, subsample: int = 1,
+    goal_reward: float = 100.0,
+) -> PolicyData:
+    """Extract the policy samples and the critic's transitions (see the module docstring)."""
+    demos = select_teachers(demos, teachers)
+    rows, episodes, success, sample_steps, sample_teacher = [], [], [], [], []
+    offset = 0
+    for index, demo in enumerate(demos):
+        if demo.belief is None:
+            raise ValueError(
+                f"demonstration {index} has no beliefs: compute them first (DemoSet.with_beliefs, "
+                "or `pbdpomdp import` without --no-beliefs)"
+            )
+        end = len(demo) if demo.connected_at is None else demo.connected_at + 1
+        if end < 2:
+            continue
+        beliefs = np.array(demo.belief[:end], dtype=np.float64)
+        beliefs[:, :3] -= _socket_position(demo)
+        velocity = np.asarray(demo.velocity[1:end], dtype=np.float64)  # xdot_{t+1} follows b_t
+        speed = np.linalg.norm(velocity, axis=1)
+        moving = np.flatnonzero(speed >= max(min_speed, 1e-12))
+        rows.append(np.column_stack([velocity[moving] / speed[moving, None], beliefs[moving]]))
+        sample_steps.append(offset + moving)
+        sample_teacher.append(np.full(moving.size, int(demo.meta.get("teacher", -1))))
+        episodes.append(beliefs)
+        success.append(demo.connected_at is not None)
+        offset += end - 1
+    if not episodes:
+        raise ValueError("the demonstrations hold no step (each has fewer than 2 samples before connection)")
+    transitions = Transitions.from_episodes(episodes, success, goal_reward=goal_reward)
+    X = np.vstack(rows)
+    steps = np.concatenate(sample_steps)
+    teacher = np.concatenate(sample_teacher)
+    keep = np.arange(0, X.shape[0], subsample)
+    if keep.size == 0:
+        raise ValueError(f"no demonstration step is faster than min_speed = {min_speed} m/s")
+    return PolicyData(X[keep], transitions, steps[keep], teacher[keep])
+
+
+@dataclass(frozen=True)
+class LearnResult:
+    """What :func:`learn_policy` produces.
+
+    Attributes
+    ----------
+    policy : GMMPolicy
+    method : {"gmm", "qem"}
+    data : PolicyData
+    critic : FittedPolicyEvaluation or None
+        The last round's critic (Q-EM only).
+    weights : (N,) array or None
+        The Q-EM weight of every policy sample (last round).
+    bic : dict or None
+        ``{K: BIC}`` when K was selected.
+    """
+
+    policy: GMMPolicy
+    method: str
+    data: PolicyData
+    critic: FittedPolicyEvaluation | None
+    weights: np.ndarray | None
+    bic: dict[int, float] | None
+
+
+def _fit(X, weights, config: LearnConfig, rng) -> tuple[GaussianMixture, dict[int, float] | None]:
+    options = dict(reg_covar=config.reg_covar, tol=config.tol, max_iter=config.max_iter, n_init=config.n_init)
+    if config.n_components is not None:
+        return GaussianMixture(config.n_components, **options).fit(X, weights, rng=rng), None
+    selection = select_n_components(X, config.bic_candidates, rng=rng, sample_weight=weights, **options)
+    return selection.model, {k: float(v) for k, v in zip(selection.n_components, selection.bic)}
+
+
+def learn_policy(
+    demos: Any,
+    method: str = "gmm",
+    *,
+    rng: np.random.Generator | int,
+    config: LearnConfig | None = None,
+    teachers: Iterable[int] | None = None,
+) -> LearnResult:
+    """Learn the belief policy pi_theta1 from demonstrations (with beliefs).
+
+    Parameters
+    ----------
+    demos : DemoSet
+    method : {"gmm", "qem"}
+        Standard EM, or Q-EM (fitted policy evaluation + TD-error weighted EM).
+    rng : np.random.Generator or int
+        Randomness of the EM initialisations.
+    config : LearnConfig, optional
+    teachers : iterable of int, optional
+        Learn from these teachers' demonstrations only.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    config = LearnConfig() if config is None else config
+    if not isinstance(config, LearnConfig):
+        raise ValueError(f"config must be a LearnConfig, got {type(config).__name__}")
+    generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(int(rng))
+    data = policy_data(
+        demos, teachers=teachers, min_speed=config.min_speed, subsample=config.subsample,
+        goal_reward=config.goal_reward,
+    )
+    if data.X.shape[0] < 2:
+        raise ValueError(f"only {data.X.shape[0]} policy sample(s): too little data to learn from")
+    critic = weights = None
+    transition_weights = None
+    if method == "qem":
+        for round_index in range(config.rounds):
+            critic = FittedPolicyEvaluation(config.critic).fit(data.transitions, sample_weight=transition_weights)
+            transition_weights = td_weights(critic.td_errors())
+            logger.info("Q-EM round %d: %d sweeps, residual %.3g", round_index + 1, critic.n_sweeps_,
+                        critic.residuals_[-1])
+        weights = transition_weights[data.sample_transition]
+        if not np.any(weights > 0):
+            weights = np.ones_like(weights)  # every sample was the worst transition: nothing to prefer
+    model, bic = _fit(data.X, weights, config, generator)
+    teachers_used = sorted({int(t) for t in data.teacher if t >= 0})
+    metadata = {
+        "method": method,
+        "teachers": teachers_used,
+        "n_demonstrations": int(np.unique(data.transitions.episode).size),
+        "n_samples": int(data.X.shape[0]),
+        "n_components": int(model.n_components_),
+        "config": config.to_json(),
+        "pbdpomdp": pbdpomdp.__version__,
+    }
+    if critic is not None:
+        metadata["critic"] = {"sweeps": critic.n_sweeps_, "converged": critic.converged_,
+                              "residual": critic.residuals_[-1], "rounds": config.rounds}
+    return LearnResult(GMMPolicy(model, metadata=metadata), method, data, critic, weights, bic)
+
+
+def learn_wrench_policy(
+    demos: Any,
+    *,
+    rng: np.random.Generator | int,
+    config: LearnConfig | None = None,
+    teachers: Iterable[int] | None = None,
+) -> WrenchPolicy:
+    """Learn pi_theta2 (angular velocity from wrench, §4.4) by standard EM on the contact samples."""
+    config = LearnConfig() if config is None else config
+    demos = select_teachers(demos, teachers)
+    rows = []
+    for demo in demos:
+        end = len(demo) if demo.connected_at is None else demo.connected_at + 1
+        wrench = np.asarray(demo.wrench[:end], dtype=np.float64)
+        contact = np.linalg.norm(wrench[:, :3], axis=1) >= config.wrench_min_force
+        rows.append(np.column_stack([np.asarray(demo.angular_velocity[:end])[contact], wrench[contact]]))
+    X = np.vstack(rows) if rows else np.empty((0, 9))
+    X = X[:: config.subsample]
+    if X.shape[0] < 2:
+        raise ValueError(f"only {X.shape[0]} contact sample(s) (|F| >= {config.wrench_min_force} N) to learn from")
+    generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(int(rng))
+    model, _ = _fit(X, None, config, generator)
+    teachers_used = sorted({int(d.meta["teacher"]) for d in demos if "teacher" in d.meta})
+    return WrenchPolicy(model, metadata={"teachers": teachers_used, "n_samples": int(X.shape[0]),
+                                         "n_components": int(model.n_components_), "pbdpomdp": pbdpomdp.__version__})
