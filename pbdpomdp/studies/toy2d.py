@@ -30,11 +30,18 @@ direction noise from an injected RNG): ``x <- x + ds * xdot / ||xdot|| + noise``
 is within ``goal_radius`` or ``max_steps`` have passed. Reported: path lengths (failures count
 with the length travelled), their medians and a two-sided Mann-Whitney U test, the mean distance
 of each path from the straight segment, and how many rollouts entered an obstacle.
+
+How robust the finding is (measured with the default configuration, seeds 0-9): Q-EM's median
+length was below GMM's in 8 of 10 seeds (the other two within 0.004 of it), the two-sided test
+gave p < 0.05 in 4 of 10, and Q-EM's median deviation was lower in 8 of 10. Where GMM already
+follows teacher 2's corridor in most rollouts the two tie; where many GMM rollouts take teacher
+1's detour (seeds 0, 1, 8) Q-EM removes most of them. The study also exposes the Fig. 4.7
+contract of ``pbdpomdp study`` (``Config``, ``run``, ``Results.save`` writing report.md).
 """
 from __future__ import annotations
 
 import logging
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +52,7 @@ from scipy.stats import mannwhitneyu
 from pbdpomdp.policy.critic import CriticConfig, FittedPolicyEvaluation, Transitions, td_weights
 from pbdpomdp.policy.gmm import GaussianMixture, select_n_components
 
-__all__ = ["Toy2DConfig", "Toy2DResults", "demonstrations", "rollout", "run", "save_figure"]
+__all__ = ["Config", "Results", "Toy2DConfig", "Toy2DResults", "demonstrations", "rollout", "run", "save_figure"]
 
 logger = logging.getLogger(__name__)
 
@@ -131,6 +138,21 @@ class Toy2DConfig:
         if self.n_components is None and not self.bic_candidates:
             raise ValueError("bic_candidates must not be empty when n_components is None")
 
+    @classmethod
+    def quick(cls) -> "Toy2DConfig":
+        """A small smoke run (6 rollouts per policy, K fixed at 12)."""
+        return cls(n_rollouts=6, n_components=12, max_steps=250)
+
+    def scaled(self, factor: float) -> "Toy2DConfig":
+        """The same study with ``factor`` times the rollouts (at least one)."""
+        if not factor > 0:
+            raise ValueError(f"factor must be positive, got {factor!r}")
+        return replace(self, n_rollouts=max(1, int(round(self.n_rollouts * factor))))
+
+    def to_json(self) -> dict[str, Any]:
+        """The configuration as JSON-able data."""
+        return asdict(self)
+
 
 @dataclass(frozen=True)
 class Toy2DResults:
@@ -179,7 +201,7 @@ class Toy2DResults:
 
     def summary(self) -> dict[str, Any]:
         """JSON-able figures of the study (with its config)."""
-        out: dict[str, Any] = {"config": asdict(self.config), "straight_length": self.straight_length}
+        out: dict[str, Any] = {"config": self.config.to_json(), "straight_length": self.straight_length}
         out["n_components"] = int(self.gmm.n_components_)
         out["critic_sweeps"] = int(self.critic.n_sweeps_)
         for name in ("gmm", "qem"):
@@ -191,6 +213,49 @@ class Toy2DResults:
             }
         out["mann_whitney_p"] = float(self.p_value)
         return out
+
+    def findings(self) -> list:
+        """The chapter's claims for Fig. 4.7 with their verdicts (one-sided Mann-Whitney tests)."""
+        from pbdpomdp.studies.stats import Finding, directional_finding, less_than
+
+        lengths = directional_finding(
+            "toy2d", "Q-EM rollouts are shorter than GMM rollouts", "§4.4.2, Fig. 4.7",
+            self.lengths["qem"], self.lengths["gmm"], ("Q-EM", "GMM"),
+        )
+        p = less_than(self.deviations["qem"], self.deviations["gmm"])
+        q, g = float(np.median(self.deviations["qem"])), float(np.median(self.deviations["gmm"]))
+        verdict = "reproduced" if q < g and p < 0.05 else ("partly" if q < g else "not reproduced")
+        closer = Finding("toy2d", "Q-EM rollouts are closer to the straight path", "§4.4.2, Fig. 4.7", verdict, p,
+                         f"median distance from the segment S-G: Q-EM {q:.3f} vs GMM {g:.3f} (one-sided MWU)")
+        return [lengths, closer]
+
+    def save(self, out_dir: str | Path) -> list[Path]:
+        """Write ``toy2d.png``, ``summary.json`` and ``report.md`` into ``out_dir``; returns the files."""
+        import json
+
+        from pbdpomdp.studies.report import markdown_table, write_bytes_atomic, write_report
+
+        out_dir = Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        figure = save_figure(self, out_dir / "toy2d.png")
+        summary = write_bytes_atomic(out_dir / "summary.json", json.dumps(self.summary(), indent=2).encode())
+        rows = [
+            {"policy": label, "median length": self.median_length[name],
+             "median deviation": float(np.median(self.deviations[name])),
+             "reached": f"{int(self.reached[name].sum())}/{self.config.n_rollouts}",
+             "entered an obstacle": int(self.collided[name].sum())}
+            for name, label in (("gmm", "GMM (EM)"), ("qem", "Q-EM"))
+        ]
+        table = markdown_table(rows, list(rows[0]), {"median length": ".3f", "median deviation": ".3f"})
+        text = (f"{self.config.n_rollouts} GMR rollouts per policy from the start; straight path length "
+                f"{self.straight_length:.2f}; mixtures of K = {self.gmm.n_components_}; critic converged in "
+                f"{self.critic.n_sweeps_} sweeps. Two-sided Mann-Whitney p of the lengths: {self.p_value:.3g}.\n\n"
+                + table)
+        report = write_report(out_dir, "The 2-D example of fitted policy evaluation and improvement (Fig. 4.7)",
+                              [("Rollouts", text)], [("Fig. 4.7: demonstrations, value, GMM and Q-EM rollouts",
+                                                      figure)],
+                              self.config.to_json(), self.config.seed, self.findings())
+        return [figure, summary, report]
 
 
 def _resample(points: np.ndarray, step: float) -> np.ndarray:
@@ -313,6 +378,11 @@ def run(config: Toy2DConfig = Toy2DConfig()) -> Toy2DResults:
         median_length={name: float(np.median(v)) for name, v in results["lengths"].items()},
         p_value=p_value,
     )
+
+
+#: The study contract of ``pbdpomdp study``: ``Config``, ``run(config) -> Results``, ``Results.save``.
+Config = Toy2DConfig
+Results = Toy2DResults
 
 
 def _draw_scene(ax) -> None:

@@ -106,3 +106,16 @@ def test_config_validation(kwargs, message):
 def test_run_refuses_other_configs():
     with pytest.raises(ValueError, match="Toy2DConfig"):
         run({"seed": 0})
+
+
+def test_study_contract_writes_a_report(small, tmp_path):
+    assert toy2d.Config is Toy2DConfig
+    assert Toy2DConfig.quick().n_rollouts < Toy2DConfig().n_rollouts
+    assert Toy2DConfig().scaled(0.2).n_rollouts == 5
+    files = small.save(tmp_path / "out")
+    names = sorted(p.name for p in files)
+    assert names == ["report.md", "summary.json", "toy2d.png"]
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "Q-EM rollouts are shorter than GMM rollouts" in report and "toy2d.png" in report
+    verdicts = [f.verdict for f in small.findings()]
+    assert all(v in ("reproduced", "partly", "not reproduced") for v in verdicts)
