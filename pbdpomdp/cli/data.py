@@ -1,6 +1,6 @@
 """`pbdpomdp teachers` and `pbdpomdp import`: make and read demonstration data sets (§4.3.1).
 
-* ``pbdpomdp teachers --out DIR [--format ros1|ros2|npz] [--storage sqlite3|mcap] [--seed S] [--trials N]``
+* ``pbdpomdp teachers --out DIR [--format ros1|ros2|npz] [--storage sqlite3|mcap] [--seed S] [--trials N] [--jobs N]``
   runs the protocol of the simulated teachers (:func:`pbdpomdp.envs.teachers.run_protocol`: ten
   teachers, two groups, 15 trials per socket each, 300 trials) and writes one bag per trial plus
   ``index.json`` (ros1/ros2), or one DemoSet file ``DIR/teachers.npz`` (npz).
@@ -31,9 +31,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     teachers.add_argument("--format", choices=("ros1", "ros2", "npz"), default="npz",
                           help="one bag per trial (ros1/ros2, plus index.json) or one DemoSet .npz (default)")
     teachers.add_argument("--storage", choices=("sqlite3", "mcap"), default="sqlite3", help="ROS 2 storage plugin")
+    teachers.add_argument("--compress", choices=("lz4", "bz2"), default=None, help="ROS 1 chunk compression")
     teachers.add_argument("--seed", type=int, default=0, help="protocol seed (default 0)")
     teachers.add_argument("--trials", type=int, default=None, metavar="N",
                           help="trials per teacher and socket (default: the protocol's 15)")
+    teachers.add_argument("--jobs", type=int, default=None, metavar="N",
+                          help="worker processes for the simulation (-1: all cores; default: the protocol's)")
     teachers.add_argument("--overwrite", action="store_true", help="replace existing files in DIR")
     teachers.set_defaults(func=run_teachers)
 
@@ -54,6 +57,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     imp.add_argument("--differentiate", action="store_true", help="ignore twists, differentiate the poses")
     imp.add_argument("--truncate", action="store_true", help="cut a trial to its motion stream if that stops early")
     imp.add_argument("--no-beliefs", action="store_true", help="do not compute beliefs")
+    imp.add_argument("--active-threshold", type=float, default=None, metavar="TAU",
+                     help="PMF active-region threshold (default 1e-13, ~6x faster, same beliefs; 0: whole grid)")
     imp.add_argument("--strict", action="store_true", help="write nothing if any bag fails")
     imp.set_defaults(func=run_import)
 
@@ -65,7 +70,7 @@ def _bar(total: int | None, desc: str):
 
 
 # -- teachers -----------------------------------------------------------------------------------
-def _run_protocol(seed: int, trials: int | None, bar) -> "DemoSet":  # noqa: F821
+def _run_protocol(seed: int, trials: int | None, jobs: int | None, total: int) -> "DemoSet":  # noqa: F821
     try:
         from pbdpomdp.envs.teachers import run_protocol
     except ImportError as error:
@@ -78,8 +83,14 @@ def _run_protocol(seed: int, trials: int | None, bar) -> "DemoSet":  # noqa: F82
         if name is None:
             raise ValueError("--trials: this run_protocol takes no number of trials")
         kwargs[name] = trials
+    if jobs is not None:
+        if "n_jobs" not in parameters:
+            raise ValueError("--jobs: this run_protocol takes no number of workers")
+        kwargs["n_jobs"] = jobs
     if "progress" in parameters:
-        kwargs["progress"] = bar.update
+        with _bar(total, "teachers") as bar:
+            return run_protocol(seed, progress=bar.update, **kwargs)
+    print(f"simulating {total} trials ...", file=sys.stderr)
     return run_protocol(seed, **kwargs)
 
 
@@ -88,9 +99,9 @@ def run_teachers(args: argparse.Namespace) -> int:
 
     if args.trials is not None and args.trials < 1:
         raise ValueError(f"--trials must be at least 1, got {args.trials}")
-    expected = None if args.trials is None else 10 * 2 * args.trials
-    with _bar(expected or 300, "teachers") as bar:
-        demos = _run_protocol(args.seed, args.trials, bar)
+    if args.jobs is not None and args.jobs == 0:
+        raise ValueError("--jobs must be a positive number of workers or -1 (all cores)")
+    demos = _run_protocol(args.seed, args.trials, args.jobs, 10 * 2 * (15 if args.trials is None else args.trials))
     args.out.mkdir(parents=True, exist_ok=True)
     if args.format == "npz":
         target = args.out / NPZ_NAME
@@ -100,7 +111,7 @@ def run_teachers(args: argparse.Namespace) -> int:
         written = f"{target}"
     else:
         with _bar(len(demos), f"writing {args.format} bags") as bar:
-            paths = export_bags(demos, args.out, format=args.format, storage=args.storage,
+            paths = export_bags(demos, args.out, format=args.format, storage=args.storage, compression=args.compress,
                                 overwrite=args.overwrite, progress=bar.update)
         written = f"{len(paths)} bags and index.json in {args.out}"
     success = sum(bool(d.meta.get("success", False)) for d in demos)
@@ -154,7 +165,7 @@ def _options(args: argparse.Namespace):
 
 
 def run_import(args: argparse.Namespace) -> int:
-    from pbdpomdp.estimation import Grid, PointMassFilter
+    from pbdpomdp.estimation import ACTIVE_THRESHOLD, Grid, PointMassFilter
     from pbdpomdp.io.dataset import DEFAULT_PRIOR, DemoSet
     from pbdpomdp.io.rosbag import find_bags, import_bags
     from pbdpomdp.world import World
@@ -169,6 +180,7 @@ def run_import(args: argparse.Namespace) -> int:
         result = import_bags(bags, options, progress=bar.update)
     errors += list(result.errors)
     demos = list(result.demos)
+    tau = ACTIVE_THRESHOLD if args.active_threshold is None else args.active_threshold
     if not args.no_beliefs and demos:
         filters: dict[str, PointMassFilter] = {}
         with _bar(len(demos), "beliefs") as bar:
@@ -182,7 +194,7 @@ def run_import(args: argparse.Namespace) -> int:
                     demos[i] = None
                     continue
                 if socket not in filters:
-                    filters[socket] = PointMassFilter(World.default(socket), Grid.standard())
+                    filters[socket] = PointMassFilter(World.default(socket), Grid.standard(), active_threshold=tau)
                 demos[i] = demo.with_beliefs(filters[socket], rng=np.random.default_rng(i))
                 bar.update(1)
         demos = [d for d in demos if d is not None]
@@ -198,7 +210,7 @@ def run_import(args: argparse.Namespace) -> int:
     meta = {"sources": [str(p) for p in args.paths], "options": {
         k: v for k, v in vars(args).items() if k not in ("func", "paths", "out", "transform") and not callable(v)}}
     if not args.no_beliefs:
-        meta["beliefs"] = {"filter": "PointMassFilter", "grid": Grid.standard().to_json(),
+        meta["beliefs"] = {"filter": "PointMassFilter", "grid": Grid.standard().to_json(), "active_threshold": tau,
                            "prior": DEFAULT_PRIOR.to_json(), "sockets": "each demonstration's meta['socket'] (A if absent)"}
     DemoSet(demos, meta).save(args.out)
     beliefs = "without" if args.no_beliefs else "with"

@@ -342,11 +342,15 @@ def _write_messages(writer, fmt: BagFormat, demo: Demonstration, *, twist: bool,
             writer.write(twist_c, ns, serialize(message, TWIST_STAMPED))
 
 
-def _write_bag(demo: Demonstration, path: Path, fmt: BagFormat, storage: Storage, ros2_version: int, **options) -> None:
+def _write_bag(demo: Demonstration, path: Path, fmt: BagFormat, storage: Storage, ros2_version: int,
+               compression: str | None, **options) -> None:
     if fmt == "ros1":
         from rosbags.rosbag1 import Writer
 
-        with Writer(path) as writer:
+        writer = Writer(path)
+        if compression is not None:
+            writer.set_compression(Writer.CompressionFormat[compression.upper()])
+        with writer:
             _write_messages(writer, fmt, demo, **options)
     else:
         from rosbags.rosbag2 import StoragePlugin, Writer
@@ -366,7 +370,7 @@ def _remove(path: Path) -> None:
 def export_bag(demo: Demonstration, path: str | os.PathLike, *, format: BagFormat | None = None,
                storage: Storage = "sqlite3", twist: bool = True, epoch: float = 0.0, frame_id: str = "wall",
                start_position: np.ndarray | None = None, ros2_version: Literal[8, 9] = 8,
-               overwrite: bool = False) -> Path:
+               compression: Literal["lz4", "bz2"] | None = None, overwrite: bool = False) -> Path:
     """Write ``demo`` as a bag at ``path`` (see the module docstring for the topics), atomically.
 
     Parameters
@@ -389,6 +393,8 @@ def export_bag(demo: Demonstration, path: str | os.PathLike, *, format: BagForma
         centre of the start region).
     ros2_version : {8, 9}
         rosbag2 metadata version.
+    compression : {"lz4", "bz2"}, optional
+        Chunk compression of a ROS 1 bag (none by default; ROS 2 bags are written uncompressed).
     overwrite : bool
         Replace an existing bag; otherwise an existing ``path`` raises FileExistsError.
 
@@ -410,6 +416,8 @@ def export_bag(demo: Demonstration, path: str | os.PathLike, *, format: BagForma
         raise ValueError(f"storage must be 'sqlite3' or 'mcap', got {storage!r}")
     if ros2_version not in (8, 9):
         raise ValueError(f"ros2_version must be 8 or 9, got {ros2_version!r}")
+    if compression is not None and (fmt != "ros1" or compression not in ("lz4", "bz2")):
+        raise ValueError(f"compression must be None, 'lz4' or 'bz2' (ROS 1 bags only), got {compression!r} for {fmt}")
     if not math.isfinite(epoch):
         raise ValueError(f"epoch must be finite, got {epoch}")
     if not path.parent.is_dir():
@@ -419,7 +427,7 @@ def export_bag(demo: Demonstration, path: str | os.PathLike, *, format: BagForma
     staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
     try:
         tmp = staging / path.name
-        _write_bag(demo, tmp, fmt, storage, ros2_version, twist=twist, epoch_ns=int(round(epoch * 1e9)),
+        _write_bag(demo, tmp, fmt, storage, ros2_version, compression, twist=twist, epoch_ns=int(round(epoch * 1e9)),
                    frame_id=frame_id, start_position=start_position)
         if path.exists() or path.is_symlink():
             _remove(path)

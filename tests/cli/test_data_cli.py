@@ -20,8 +20,9 @@ def protocol(monkeypatch):
     """A stub of pbdpomdp.envs.teachers.run_protocol(seed, trials=..., progress=...) -> DemoSet."""
     calls = []
 
-    def run_protocol(seed, *, trials=15, progress=None):
-        calls.append({"seed": seed, "trials": trials})
+    def run_protocol(seed, trials_per_socket=15, *, n_jobs=1, progress=None):
+        trials = trials_per_socket
+        calls.append({"seed": seed, "trials": trials, "n_jobs": n_jobs})
         demos = []
         for i in range(2 * trials):
             demos.append(make_demo(seed + i, steps=40, meta={"teacher": i % 2 + 1, "trial": i,
@@ -37,8 +38,8 @@ def protocol(monkeypatch):
 
 
 def test_teachers_npz(protocol, tmp_path, capsys):
-    assert main(["teachers", "--out", str(tmp_path / "out"), "--seed", "5", "--trials", "2"]) == 0
-    assert protocol == [{"seed": 5, "trials": 2}]
+    assert main(["teachers", "--out", str(tmp_path / "out"), "--seed", "5", "--trials", "2", "--jobs", "2"]) == 0
+    assert protocol == [{"seed": 5, "trials": 2, "n_jobs": 2}]
     demos = DemoSet.load(tmp_path / "out" / "teachers.npz")
     assert len(demos) == 4 and demos.meta == {"seed": 5, "source": "stub"}
     assert "4 demonstrations (3 successful, seed 5)" in capsys.readouterr().out
@@ -50,7 +51,8 @@ def test_teachers_npz(protocol, tmp_path, capsys):
 @pytest.mark.parametrize("fmt", ["ros1", "ros2"])
 def test_teachers_bags_then_import_round_trip(protocol, tmp_path, capsys, fmt):
     out = tmp_path / "bags"
-    assert main(["teachers", "--out", str(out), "--format", fmt, "--storage", "mcap", "--trials", "1", "--seed", "3"]) == 0
+    assert main(["teachers", "--out", str(out), "--format", fmt, "--storage", "mcap", "--trials", "1", "--seed", "3"]
+                + (["--compress", "lz4"] if fmt == "ros1" else [])) == 0
     index = json.loads((out / "index.json").read_text())
     assert [entry["meta"]["trial"] for entry in index["bags"]] == [0, 1]
     target = tmp_path / "imported.npz"
@@ -68,8 +70,13 @@ def test_teachers_bags_then_import_round_trip(protocol, tmp_path, capsys, fmt):
     from pbdpomdp.estimation import PointMassFilter
     from pbdpomdp.world import World
 
-    direct = imported[1].replace(belief=None).with_beliefs(PointMassFilter(World.default("B")))
+    direct = imported[1].replace(belief=None).with_beliefs(PointMassFilter(World.default("B"), active_threshold=1e-13))
     np.testing.assert_allclose(imported[1].belief, direct.belief)
+    assert imported.meta["beliefs"]["active_threshold"] == 1e-13
+    whole = tmp_path / "whole.npz"
+    assert main(["import", str(out), "--out", str(whole), "--active-threshold", "0"]) == 0
+    np.testing.assert_allclose(DemoSet.load(whole)[1].belief,
+                               direct.with_beliefs(PointMassFilter(World.default("B"))).belief)
 
 
 def test_import_reports_bad_files_and_writes_the_good_ones(tmp_path, capsys):

@@ -61,6 +61,16 @@ def test_round_trip_is_exact_with_the_twist(spinning, tmp_path, fmt, storage, na
     assert info["dropped_nan"] == {"wrench": 0, "pose": 0, "twist": 0} and info["truncated"] is None
 
 
+@pytest.mark.parametrize("compression", ["lz4", "bz2"])
+def test_compressed_ros1_round_trip(spinning, tmp_path, compression):
+    plain = export_bag(spinning, tmp_path / "plain.bag")
+    packed = export_bag(spinning, tmp_path / "packed.bag", compression=compression)
+    assert packed.stat().st_size < 0.8 * plain.stat().st_size
+    back = import_bag(packed)
+    np.testing.assert_array_equal(back.wrench, spinning.wrench)
+    np.testing.assert_array_equal(back.true_position, spinning.true_position)
+
+
 @pytest.mark.parametrize("fmt, storage, name", FORMATS, ids=IDS)
 def test_bag_holds_the_documented_topics(spinning, tmp_path, fmt, storage, name):
     path = export_bag(spinning, tmp_path / name, format=fmt, storage=storage, epoch=100.0)
@@ -181,6 +191,8 @@ def test_export_failure_leaves_nothing(tmp_path):
     ({"format": "ros3"}, "format must be"),
     ({"ros2_version": 7, "format": "ros2"}, "ros2_version must be 8 or 9"),
     ({"path": "nodir/x.bag"}, "does not exist"),
+    ({"compression": "zstd"}, "compression must be"),
+    ({"compression": "lz4", "format": "ros2", "path": "x"}, "ROS 1 bags only"),
 ])
 def test_export_rejects_bad_arguments(tmp_path, kwargs, message):
     demo = make_demo(8, steps=10)
