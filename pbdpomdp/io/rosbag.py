@@ -187,6 +187,8 @@ class ImportOptions:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite non-negative number, got {value!r}")
+        if self.differentiate and self.twist_topic is not None:
+            raise ValueError("differentiate=True ignores twists: do not name a twist_topic as well")
         object.__setattr__(self, "transform", _rigid(self.transform))
         try:
             object.__setattr__(self, "meta", json.loads(json.dumps(dict(self.meta))))
@@ -541,8 +543,6 @@ def _read(path: Path, options: ImportOptions) -> tuple[dict[str, _Stream], dict 
             "twist": (options.twist_topic or TWIST_TOPIC, TWIST_TYPES, options.twist_topic is not None),
         }
         if options.differentiate:
-            if options.twist_topic is not None:
-                raise ValueError("differentiate=True ignores twists: do not name a twist_topic as well")
             del roles["twist"]
         wanted: dict[str, tuple[str, str]] = {}
         for role, (topic, accepted, required) in roles.items():
