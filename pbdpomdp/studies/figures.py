@@ -761,12 +761,13 @@ def _int_tuple(values: Sequence[int], name: str, length: int) -> tuple[int, ...]
 
 
 def _quiver(ax, grid_y: np.ndarray, grid_z: np.ndarray, direction: np.ndarray, colour: str, spacing: float,
-            label: str | None = None) -> None:
+            label: str | None = None, width: float = 0.0035, edge: str | None = None) -> None:
     """Arrows of the in-plane part (y, z) of the unit 3-D direction; full length = 0.9 grid spacing."""
     norm = np.linalg.norm(direction, axis=1, keepdims=True)
     unit = np.divide(direction, norm, out=np.zeros_like(direction), where=norm > 1e-12)
     ax.quiver(grid_y.ravel(), grid_z.ravel(), unit[:, 1], unit[:, 2], color=colour, angles="xy",
-              scale_units="xy", scale=1.0 / (0.9 * spacing), width=0.0035, zorder=3, label=label)
+              scale_units="xy", scale=1.0 / (0.9 * spacing), width=width, zorder=3, label=label,
+              edgecolor=edge or colour, linewidth=0.4 if edge else 0.0)
 
 
 def policy_vector_fields(gmm, path: str | os.PathLike, entropies: Sequence[float] = (-10.0, -5.2), qem=None,
@@ -860,10 +861,10 @@ def policy_vector_fields(gmm, path: str | os.PathLike, entropies: Sequence[float
     ax = axes["marginal"]
     _front_axes(ax, world, None, offset=shift)
     _quiver(ax, grid_y, grid_z, _marginal_field(gmm, inputs[:3], outputs, position), POLICY_COLOURS["gmm"], spacing,
-            label="GMM")
-    if qem is not None:
+            label="GMM", width=0.006 if qem is not None else 0.0035)
+    if qem is not None:  # drawn thinner, outlined, over the GMM's arrows
         _quiver(ax, grid_y, grid_z, _marginal_field(qem, inputs[:3], outputs, position), POLICY_COLOURS["qem"],
-                spacing, label="Q-EM")
+                spacing, label="Q-EM", width=0.0028, edge="0.2")
     ax.legend(loc="upper right", fontsize="small", framealpha=0.85)
     ax.set_title("entropy marginalised out" + (": GMM and Q-EM" if qem is not None else ": GMM"))
     for ax in axes.values():
