@@ -342,13 +342,13 @@ class PointMassFilter:
             self._changed()
             total, explained = K.multiply_total(self._pdf, likelihood, explain_level, self.bbox_)
             if explained >= _RECOVERY_TARGET:
-                log.warning("feature %d unexplained by the belief: recovered by spreading it by %.3f m", feature, std)
+                log.info("feature %d unexplained by the belief: recovered by spreading it by %.3f m", feature, std)
                 return total
             self._restore(prior, prior_bbox)
             std *= 2.0
         explains = self.cells_.explained(feature)
         if explains.sum() > 0:
-            log.warning("feature %d unexplained by the belief: restarted from the cells that explain it", feature)
+            log.info("feature %d unexplained by the belief: restarted from the cells that explain it", feature)
             self._pdf[...] = explains * likelihood
             self.bbox_ = full_bbox(self.grid)
             return float(self._pdf.sum())

@@ -95,7 +95,7 @@ def test_mass_does_not_enter_solids(world):
 def test_unexplained_measurement_recovers_and_logs(world, caplog):
     filt = PointMassFilter(world)
     filt.reset(PRIOR, None)  # 0.4 m from the wall
-    with caplog.at_level(logging.WARNING):
+    with caplog.at_level(logging.INFO):
         log_evidence = filt.update(int(ContactFeature.SURFACE))  # contact: impossible from the prior
     assert filt.recoveries_ == 1 and "unexplained" in caplog.text
     assert np.isfinite(log_evidence) and log_evidence < np.log(1e-2)
