@@ -22,7 +22,7 @@ import numpy as np
 import scipy.sparse as sparse
 import scipy.sparse.linalg as splinalg
 
-from pbdpomdp.policy.critic import CriticConfig, FittedPolicyEvaluation, LocallyWeightedRegression, Transitions
+from pbdpomdp.policy.critic import CriticConfig, FittedPolicyEvaluation, Transitions
 
 
 def synthetic_episodes(n_tuples: int, rng: np.random.Generator) -> tuple[list[np.ndarray], list[bool]]:
@@ -61,15 +61,10 @@ def main() -> None:
     config = CriticConfig(bandwidth=(0.01, 0.01, 0.01, 0.5), n_neighbours=args.neighbours, gamma=0.99)
 
     start = time.perf_counter()
-    regressor = LocallyWeightedRegression(config.bandwidth, n_neighbours=config.n_neighbours).fit(transitions.beliefs)
-    regressor.hat_matrix(transitions.next_beliefs)
-    regressor.hat_matrix(transitions.beliefs)
-    t_setup = time.perf_counter() - start
-
-    start = time.perf_counter()
     critic = FittedPolicyEvaluation(config).fit(transitions)
     t_total = time.perf_counter() - start
-    t_sweeps = t_total - t_setup
+    t_setup, t_sweeps = critic.timings_["hat_matrices"], critic.timings_["sweeps"]
+    regressor = critic.regressor_
 
     # Peer: the same fixed point by a Krylov solver.
     start = time.perf_counter()

@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -380,6 +381,9 @@ class FittedPolicyEvaluation:
         Bellman residual ``||V_{k+1}(b_{t+1}) - V_k(b_{t+1})||_inf`` after each sweep.
     n_sweeps_ : int
     converged_ : bool
+    timings_ : dict
+        Wall-clock seconds spent building the hat matrices (neighbour search and local fits,
+        done once) and in the sweeps.
     """
 
     def __init__(self, config: CriticConfig) -> None:
@@ -411,8 +415,10 @@ class FittedPolicyEvaluation:
         ).fit(transitions.beliefs, sample_weight=sample_weight)
         # Neighbours and weights never change: the hat rows at {b_{t+1}} and {b_t} are computed
         # once, and a sweep is one sparse product.
+        started = time.perf_counter()
         hat_next = regressor.hat_matrix(transitions.next_beliefs)
         hat_now = regressor.hat_matrix(transitions.beliefs)
+        built = time.perf_counter()
         rewards = transitions.rewards
         bootstrap = cfg.gamma * (~transitions.terminal)
         threshold = cfg.tol * max(float(np.abs(rewards).max()), np.finfo(float).tiny)
@@ -440,6 +446,8 @@ class FittedPolicyEvaluation:
                 residuals[-1],
                 threshold,
             )
+        swept = time.perf_counter()
+        self.timings_ = {"hat_matrices": built - started, "sweeps": swept - built}
         self.targets_ = targets
         self.values_ = hat_now @ targets
         self.next_values_ = next_values

@@ -372,6 +372,23 @@ class GaussianMixture:
         self.precisions_init = precisions_init
         self.covariances_init = covariances_init
 
+    _PARAMS = (
+        "n_components", "reg_covar", "tol", "max_iter", "n_init", "init_params", "kmeans_iter",
+        "weights_init", "means_init", "precisions_init", "covariances_init",
+    )
+
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """Constructor arguments (scikit-learn convention, so ``sklearn.base.clone`` works)."""
+        return {name: getattr(self, name) for name in self._PARAMS}
+
+    def set_params(self, **params: Any) -> "GaussianMixture":
+        """Set constructor arguments; returns self."""
+        for name, value in params.items():
+            if name not in self._PARAMS:
+                raise ValueError(f"unknown parameter {name!r} of GaussianMixture; known: {self._PARAMS}")
+            setattr(self, name, value)
+        return self
+
     # ------------------------------------------------------------------ validation
     def _check_hyperparameters(self) -> None:
         def is_int(value: Any) -> bool:

@@ -440,3 +440,14 @@ def test_load_checks_version_format_and_parameters(tmp_path):
         rewrite(good, tmp_path / name, **changes)
         with pytest.raises(ValueError, match=message):
             GaussianMixture.load(tmp_path / name)
+
+
+def test_sklearn_style_params_and_clone():
+    from sklearn.base import clone
+
+    model = GaussianMixture(3, reg_covar=1e-5, max_iter=7)
+    copy = clone(model)
+    assert copy.get_params() == model.get_params() and copy is not model
+    assert model.set_params(tol=0.5) is model and model.tol == 0.5
+    with pytest.raises(ValueError, match="unknown parameter"):
+        model.set_params(colour="red")
