@@ -10,7 +10,8 @@ Contact resolution (the authors' simulator, §4.6): a commanded displacement is 
 (x, then y, then z). Along each axis the step is cut where the first tip would cross a face of a box
 it lies over (strictly inside the box's extent on the other two axes), ``margin`` short of the face,
 so a plug pushed into a surface stops on it and a plug pushed diagonally slides along it. The centre
-is also kept inside a workspace box. The result never has a tip strictly inside a solid, which is
+is also kept ``margin`` inside a workspace box (so that a workspace bound on the plane of a face never
+leaves a tip exactly on that plane, where the open-box rule would let it slide under a raised box). The result never has a tip strictly inside a solid, which is
 :meth:`pbdpomdp.world.World.is_free`.
 
 Contact codes: the world's own kernel, as :meth:`pbdpomdp.world.World.contact_feature` (all solids)
@@ -86,7 +87,7 @@ def resolve_move(position, displacement, lower, upper, tips, work_lower, work_up
         blocked[a] = 0.0
         if d == 0.0:
             continue
-        target = min(max(out[a] + d, work_lower[a]), work_upper[a])
+        target = min(max(out[a] + d, work_lower[a] + margin), work_upper[a] - margin)
         allowed = target - out[a]
         b1 = (a + 1) % 3
         b2 = (a + 2) % 3
@@ -122,7 +123,7 @@ def resolve_move_numpy(position, displacement, lower, upper, tips, work_lower, w
         if d == 0.0:
             continue
         others = [(a + 1) % 3, (a + 2) % 3]
-        allowed = min(max(out[a] + d, work_lower[a]), work_upper[a]) - out[a]
+        allowed = min(max(out[a] + d, work_lower[a] + margin), work_upper[a] - margin) - out[a]
         t = out[a] + tips[:, a][:, None]  # (tips, 1)
         u = out[others] + tips[:, others]  # (tips, 2)
         over = np.all((lower[None, :, others] < u[:, None, :]) & (u[:, None, :] < upper[None, :, others]), axis=2)

@@ -104,7 +104,10 @@ class SearchConfig:
     angular_noise : float
         Noise of the measured angular velocity, rad/s per axis.
     workspace : ((3,), (3,))
-        Box the plug centre is kept in, m.
+        Box the plug centre is kept in (``margin`` = 1 nm inside it), m. The default reaches 10 cm
+        behind the wall's front plane, so that a plug slid off an edge of the wall drops past it and
+        feels the edge's side face; ``((0.0, ...), ...)`` keeps the plug in front of the wall (then the
+        wall's edges are felt only as a lost contact).
     """
 
     socket: Literal["A", "B", "C"] = "A"

@@ -346,3 +346,18 @@ def test_unknown_env_name_and_config_round_trip():
     with pytest.raises(ValueError, match="start"):
         make_env("search").reset(start=np.array([-0.005, 0.1, -0.01]))  # inside the wall
     assert isinstance(make_env("search"), dm_env.Environment)
+
+
+def test_workspace_bound_on_the_wall_plane_does_not_let_the_plug_under_the_socket():
+    # With the workspace's x bound on the wall's front plane, a plug pressed on the wall stays 1 nm in
+    # front of it, so the socket (whose back face lies on that plane) still blocks it.
+    for workspace in (((0.0, -0.7, -0.5), (0.8, 0.7, 0.5)), None):
+        options = {} if workspace is None else {"workspace": workspace}
+        env = make_env("search", termination="budget", start=(0.0014, 0.0068, 0.05), **options)
+        env.reset()
+        env.step(np.array([-0.16, -0.02, -0.023]))
+        for _ in range(300):
+            ts = env.step(np.array([-0.02, 0.0, -0.05]))
+        position = ts.observation["true_position"]
+        assert position[2] == pytest.approx(0.0425, abs=1e-6)  # resting on the socket's top face
+        assert env.world.is_free(position) and env.world.socket_contact(position)
