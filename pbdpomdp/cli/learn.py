@@ -22,6 +22,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--rounds", type=int, default=1, metavar="N",
                         help="rounds of evaluation and improvement for qem (default 1, as in the thesis)")
     parser.add_argument("--subsample", type=int, default=1, metavar="N", help="keep every N-th policy sample")
+    parser.add_argument("--critic-stride", type=int, default=1, metavar="N",
+                        help="samples per critic transition (default 1; gamma 0.99 per 100 Hz step is a ~1 s horizon)")
+    parser.add_argument("--weight-clip", type=float, default=0.0, metavar="Q",
+                        help="rescale the TD errors between their Q and 1-Q quantiles (default 0: min-max)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the EM initialisation (default 0)")
     parser.add_argument("--wrench-out", type=Path, default=None, metavar="FILE.npz",
                         help="also learn the wrench policy pi_theta2 and write it here")
@@ -37,7 +41,8 @@ def run(args: argparse.Namespace) -> int:
         if path is not None and path.exists() and not args.overwrite:
             raise FileExistsError(f"{path} exists (use --overwrite to replace it)")
     config = dataclasses.replace(LearnConfig(), n_components=args.components, rounds=args.rounds,
-                                 subsample=args.subsample)
+                                 subsample=args.subsample, critic_stride=args.critic_stride,
+                                 weight_clip_quantile=args.weight_clip)
     demos = DemoSet.load(args.data)
     result = learn_policy(demos, args.policy, rng=args.seed, config=config, teachers=args.teacher)
     meta = result.policy.metadata

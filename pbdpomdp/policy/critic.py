@@ -283,20 +283,31 @@ class Transitions:
 
     @classmethod
     def from_episodes(
-        cls, episodes: Sequence[np.ndarray], success: Sequence[bool], *, goal_reward: float = 100.0
+        cls,
+        episodes: Sequence[np.ndarray],
+        success: Sequence[bool],
+        *,
+        goal_reward: float = 100.0,
+        stride: int = 1,
     ) -> "Transitions":
-        """Tuples of consecutive beliefs of each episode.
+        """Tuples of beliefs ``stride`` samples apart in each episode.
 
         Parameters
         ----------
         episodes : sequence of (T_i, d) arrays
-            Belief sequences; an episode of ``T_i`` beliefs gives ``T_i - 1`` transitions.
+            Belief sequences; an episode of ``T_i`` beliefs gives ``T_i - 1`` transitions,
+            ``b_t -> b_{min(t + stride, T_i - 1)}``.
         success : sequence of bool
-            Whether each episode ends at the goal: its last transition then carries
-            ``goal_reward`` and is terminal. Other transitions carry 0 and bootstrap.
+            Whether each episode ends at the goal: the transitions that reach its last belief
+            then carry ``goal_reward`` and are terminal. Other transitions carry 0 and bootstrap.
         goal_reward : float, default 100
             Reward on reaching the goal (100 on connection; 1 in the 2-D example).
+        stride : int, default 1
+            Samples per transition: gamma then discounts per ``stride`` samples (a longer horizon
+            in time for densely sampled data).
         """
+        if not (isinstance(stride, (int, np.integer)) and stride >= 1):
+            raise ValueError(f"stride must be an int >= 1, got {stride!r}")
         if len(episodes) != len(success):
             raise ValueError(f"success must have one flag per episode ({len(episodes)}), got {len(success)}")
         parts = []
@@ -305,12 +316,10 @@ class Transitions:
             T = beliefs.shape[0]
             if T < 2:
                 continue
-            rewards = np.zeros(T - 1)
-            terminal = np.zeros(T - 1, dtype=bool)
-            if bool(reached):
-                rewards[-1] = goal_reward
-                terminal[-1] = True
-            parts.append((beliefs[:-1], rewards, beliefs[1:], terminal, np.full(T - 1, index)))
+            following = np.minimum(np.arange(T - 1) + int(stride), T - 1)
+            terminal = (following == T - 1) & bool(reached)
+            rewards = np.where(terminal, goal_reward, 0.0)
+            parts.append((beliefs[:-1], rewards, beliefs[following], terminal, np.full(T - 1, index)))
         if not parts:
             raise ValueError("episodes hold no transition (every episode has fewer than 2 beliefs)")
         return cls(*(np.concatenate(column) for column in zip(*parts)))
@@ -490,23 +499,30 @@ class FittedPolicyEvaluation:
         )
 
 
-def td_weights(td_errors: np.ndarray) -> np.ndarray:
-    """Rescale TD errors to Q-EM sample weights in [0, 1] (§4.4.2): ``(delta - min) / (max - min)``.
+def td_weights(td_errors: np.ndarray, clip_quantile: float = 0.0) -> np.ndarray:
+    """Rescale TD errors to Q-EM sample weights in [0, 1] (§4.4.2): ``(delta - lo) / (hi - lo)``.
 
     Parameters
     ----------
     td_errors : (M,) array
         Finite TD errors.
+    clip_quantile : float, default 0
+        ``lo`` and ``hi`` are the ``q`` and ``1 - q`` quantiles of the errors (values beyond are
+        clipped). 0 is the chapter's min-max rescaling; a few extreme errors (the connection steps)
+        then squeeze every other weight into a narrow band, which ``q`` of e.g. 0.01 avoids.
 
     Returns
     -------
     (M,) array
-        0 for the worst transition, 1 for the best; all ones if every error is equal.
+        0 for the worst transitions, 1 for the best; all ones if every error is equal.
     """
     delta = np.asarray(td_errors, dtype=np.float64)
     if delta.ndim != 1 or delta.size == 0 or not np.all(np.isfinite(delta)):
         raise ValueError("td_errors must be a non-empty 1-D array of finite values")
-    span = delta.max() - delta.min()
+    if not (0.0 <= clip_quantile < 0.5):
+        raise ValueError(f"clip_quantile must be in [0, 0.5), got {clip_quantile!r}")
+    lo, hi = (delta.min(), delta.max()) if clip_quantile == 0 else np.quantile(delta, [clip_quantile, 1 - clip_quantile])
+    span = hi - lo
     if span <= 0:
         return np.ones_like(delta)
-    return (delta - delta.min()) / span
+    return np.clip((delta - lo) / span, 0.0, 1.0)

@@ -21,6 +21,14 @@ with these weights on its samples. The chapter does one round of evaluation and 
 the previous round's weights (our heuristic stand-in for evaluating the improved policy from the
 same off-line data) and refits.
 
+Two options go beyond the chapter's text (defaults keep its literal setting). With gamma = 0.99
+per 100 Hz sample the critic's horizon is about a second, so on simulated teacher data V is near
+zero for all but the last seconds before connection, and the few large TD errors of the connection
+steps squeeze the min-max rescaled weights of every other sample into a narrow band (measured on 3
+teachers x 2 trials: 5-95 % quantiles of the weights within 0.001). ``critic_stride`` forms the
+critic's transitions ``stride`` samples apart (gamma per stride), and ``weight_clip_quantile``
+rescales between robust quantiles of the TD errors instead of their extremes.
+
 **Wrench policy** pi_theta2 (§4.4): a mixture over [omega (3), phi (6)] by standard EM on the
 samples in contact (``||F|| >= wrench_min_force``).
 """
@@ -84,6 +92,12 @@ class LearnConfig:
         Rounds of evaluation and improvement of Q-EM (1 in the chapter).
     wrench_min_force : float
         Contact threshold of the wrench policy's samples, N.
+    critic_stride : int
+        Samples per critic transition (1: every 100 Hz step, as in the chapter; gamma = 0.99 per
+        step is then a horizon of about one second).
+    weight_clip_quantile : float
+        Robust rescaling of the TD errors (:func:`~pbdpomdp.policy.critic.td_weights`); 0 is the
+        chapter's min-max.
     """
 
     n_components: int | None = None
@@ -98,6 +112,8 @@ class LearnConfig:
     goal_reward: float = 100.0
     rounds: int = 1
     wrench_min_force: float = 1.0
+    critic_stride: int = 1
+    weight_clip_quantile: float = 0.0
 
     def __post_init__(self) -> None:
         if self.n_components is not None and not (isinstance(self.n_components, int) and self.n_components >= 1):
@@ -108,7 +124,9 @@ class LearnConfig:
         for name in ("min_speed", "wrench_min_force"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
                 raise ValueError(f"{name} must be a finite float >= 0, got {getattr(self, name)!r}")
-        for name in ("subsample", "rounds", "max_iter", "n_init"):
+        if not (0.0 <= self.weight_clip_quantile < 0.5):
+            raise ValueError(f"weight_clip_quantile must be in [0, 0.5), got {self.weight_clip_quantile!r}")
+        for name in ("subsample", "rounds", "max_iter", "n_init", "critic_stride"):
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
                 raise ValueError(f"{name} must be an int >= 1, got {getattr(self, name)!r}")
         if not (math.isfinite(self.goal_reward) and self.goal_reward > 0):
@@ -167,7 +185,7 @@ def _socket_position(demo: Any) -> np.ndarray:
 
 def policy_data(
     demos: Any, *, teachers: Iterable[int] | None = None, min_speed: float = 1e-3, subsample: int = 1,
-    goal_reward: float = 100.0,
+    goal_reward: float = 100.0, stride: int = 1,
 ) -> PolicyData:
     """Extract the policy samples and the critic's transitions (see the module docstring)."""
     demos = select_teachers(demos, teachers)
@@ -195,7 +213,7 @@ def policy_data(
         offset += end - 1
     if not episodes:
         raise ValueError("the demonstrations hold no step (each has fewer than 2 samples before connection)")
-    transitions = Transitions.from_episodes(episodes, success, goal_reward=goal_reward)
+    transitions = Transitions.from_episodes(episodes, success, goal_reward=goal_reward, stride=stride)
     X = np.vstack(rows)
     steps = np.concatenate(sample_steps)
     teacher = np.concatenate(sample_teacher)
@@ -267,7 +285,7 @@ def learn_policy(
     generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(int(rng))
     data = policy_data(
         demos, teachers=teachers, min_speed=config.min_speed, subsample=config.subsample,
-        goal_reward=config.goal_reward,
+        goal_reward=config.goal_reward, stride=config.critic_stride,
     )
     if data.X.shape[0] < 2:
         raise ValueError(f"only {data.X.shape[0]} policy sample(s): too little data to learn from")
@@ -276,7 +294,7 @@ def learn_policy(
     if method == "qem":
         for round_index in range(config.rounds):
             critic = FittedPolicyEvaluation(config.critic).fit(data.transitions, sample_weight=transition_weights)
-            transition_weights = td_weights(critic.td_errors())
+            transition_weights = td_weights(critic.td_errors(), config.weight_clip_quantile)
             logger.info("Q-EM round %d: %d sweeps, residual %.3g", round_index + 1, critic.n_sweeps_,
                         critic.residuals_[-1])
         weights = transition_weights[data.sample_transition]

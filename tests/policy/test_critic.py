@@ -123,6 +123,16 @@ def test_transitions_from_episodes():
         t.beliefs[0, 0] = 5.0  # frozen
 
 
+def test_transitions_with_a_stride():
+    beliefs = np.arange(6.0)[:, None]
+    t = Transitions.from_episodes([beliefs], [True], goal_reward=1.0, stride=2)
+    np.testing.assert_array_equal(t.next_beliefs[:, 0], [2, 3, 4, 5, 5])
+    np.testing.assert_array_equal(t.terminal, [False, False, False, True, True])
+    np.testing.assert_array_equal(t.rewards, [0, 0, 0, 1, 1])
+    with pytest.raises(ValueError, match="stride"):
+        Transitions.from_episodes([beliefs], [True], stride=0)
+
+
 def test_transitions_refuse_bad_input():
     with pytest.raises(ValueError, match="one flag per episode"):
         Transitions.from_episodes([np.zeros((3, 2))], [True, False])
@@ -249,3 +259,14 @@ def test_td_weights():
         td_weights(np.array([np.nan, 1.0]))
     with pytest.raises(ValueError, match="td_errors"):
         td_weights(np.array([]))
+
+
+def test_td_weights_robust_rescaling_ignores_outliers():
+    delta = np.r_[np.linspace(-1.0, 1.0, 99), 1000.0]
+    minmax = td_weights(delta)
+    assert np.ptp(minmax[:99]) < 0.003  # the outlier squeezes everything else
+    robust = td_weights(delta, clip_quantile=0.02)
+    assert robust[-1] == 1.0 and robust.min() == 0.0
+    assert np.ptp(robust[:99]) > 0.9
+    with pytest.raises(ValueError, match="clip_quantile"):
+        td_weights(delta, clip_quantile=0.5)

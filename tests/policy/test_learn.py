@@ -141,6 +141,15 @@ def test_learn_qem_weights_and_critic(demos):
     assert not np.allclose(again.weights, qem.weights)
 
 
+def test_learn_with_a_critic_stride_and_robust_weights(demos):
+    config = dataclasses.replace(CONFIG, critic_stride=5, weight_clip_quantile=0.05)
+    result = learn_policy(demos, "qem", rng=0, config=config)
+    t = result.data.transitions
+    assert t.terminal.sum() == 8 * 5  # the last 5 steps of each connection reach it
+    assert result.weights.min() == 0.0 and result.weights.max() == 1.0
+    assert result.policy.metadata["config"]["critic_stride"] == 5
+
+
 def test_learn_with_bic(demos):
     config = dataclasses.replace(CONFIG, n_components=None, bic_candidates=(1, 2, 3))
     result = learn_policy(demos, "qem", rng=0, config=config)
