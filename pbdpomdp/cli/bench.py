@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 #: benchmark name -> module in pbdpomdp.benchmarks exposing run(quick: bool) -> dict and format_table(dict) -> str
-BENCHMARKS = {"pmf": "pmf"}
+BENCHMARKS = {"pmf": "pmf", "filters": "filters"}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

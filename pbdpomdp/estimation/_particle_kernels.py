@@ -32,31 +32,36 @@ def solid_arrays(world) -> tuple[np.ndarray, np.ndarray]:
 
 # ---------------------------------------------------------------------------------------------
 @njit(cache=True)
-def _union(lower, upper):
-    """Corners (3,), (3,) of the bounding box of all the boxes."""
-    union_lower = lower[0].copy()
-    union_upper = upper[0].copy()
-    for b in range(1, lower.shape[0]):
-        for a in range(3):
-            union_lower[a] = min(union_lower[a], lower[b, a])
-            union_upper[a] = max(union_upper[a], upper[b, a])
-    return union_lower, union_upper
+def _may_hit(ta, allowed, t1, t2, la, ua, l1, u1, l2, u2, eps):
+    """Whether a tip at (ta, t1, t2) stepping ``allowed`` along axis a enters the box (la, ua) × (l1, u1) × (l2, u2).
+
+    The tip must be level with the box (strictly inside its extent on the two other axes) and its
+    segment must reach to within ``eps`` of the box's near face without having passed its far face.
+    Scalars only (so that LLVM inlines it).
+    """
+    if allowed > 0.0:
+        if not (ta < ua and ta + allowed > la - eps):
+            return False
+    elif allowed < 0.0:
+        if not (ta > la and ta + allowed < ua + eps):
+            return False
+    else:
+        return False
+    return l1 < t1 < u1 and l2 < t2 < u2
 
 
 @njit(cache=True)
-def _may_hit(ta, allowed, t1, t2, la, ua, l1, u1, l2, u2, eps):
-    """Whether a tip's step ``allowed`` along axis a could meet a box (la, ua) × (l1, u1) × (l2, u2).
-
-    Scalars only (so that LLVM inlines it); a necessary condition of the exact test of every box
-    inside this one.
-    """
-    if allowed == 0.0:
-        return False
-    if not (l1 < t1 < u1 and l2 < t2 < u2):
-        return False
+def _may_hit_extent(ca, allowed, c1, c2, ta_lo, ta_hi, t1_lo, t1_hi, t2_lo, t2_hi, la, ua, l1, u1, l2, u2, eps):
+    """A necessary condition of :func:`_may_hit` for some tip whose offsets lie in [t_lo, t_hi] per axis."""
     if allowed > 0.0:
-        return ta < ua and ta + allowed > la - eps
-    return ta > la and ta + allowed < ua + eps
+        if not (ca + ta_lo < ua and ca + ta_hi + allowed > la - eps):
+            return False
+    elif allowed < 0.0:
+        if not (ca + ta_hi > la and ca + ta_lo + allowed < ua + eps):
+            return False
+    else:
+        return False
+    return c1 + t1_hi > l1 and c1 + t1_lo < u1 and c2 + t2_hi > l2 and c2 + t2_lo < u2
 
 
 @njit(cache=True)
@@ -69,7 +74,11 @@ def move_blocked(positions, step, noise, scale, lower, upper, tips, domain_lower
     n = positions.shape[0]
     n_boxes = lower.shape[0]
     n_tips = tips.shape[0]
-    union_lower, union_upper = _union(lower, upper)
+    tips_lo = np.empty(3)  # the tips' extent around the centre, per axis
+    tips_hi = np.empty(3)
+    for a in range(3):
+        tips_lo[a] = tips[:, a].min()
+        tips_hi[a] = tips[:, a].max()
     stopped = 0
     for i in range(n):
         hit = False
@@ -79,29 +88,28 @@ def move_blocked(positions, step, noise, scale, lower, upper, tips, domain_lower
                 s += scale * noise[i, a]
             if s == 0.0:
                 continue
-            b1 = (a + 1) % 3
-            b2 = (a + 2) % 3
+            b1 = 1 if a == 0 else (2 if a == 1 else 0)  # the two other axes (no integer division)
+            b2 = 3 - a - b1
             allowed = s
-            for t in range(n_tips):
-                ta = positions[i, a] + tips[t, a]
-                t1 = positions[i, b1] + tips[t, b1]
-                t2 = positions[i, b2] + tips[t, b2]
-                if not _may_hit(ta, allowed, t1, t2, union_lower[a], union_upper[a], union_lower[b1],
-                                union_upper[b1], union_lower[b2], union_upper[b2], eps):
-                    continue  # the segment misses the bounding box of all solids: no box can stop it
-                for b in range(n_boxes):
-                    if not (lower[b, b1] < t1 < upper[b, b1] and lower[b, b2] < t2 < upper[b, b2]):
+            ca, c1, c2 = positions[i, a], positions[i, b1], positions[i, b2]
+            for b in range(n_boxes):
+                # Some tip can enter box b only if the tips' extent around the centre can: skip it otherwise.
+                if not _may_hit_extent(ca, allowed, c1, c2, tips_lo[a], tips_hi[a], tips_lo[b1], tips_hi[b1],
+                                       tips_lo[b2], tips_hi[b2], lower[b, a], upper[b, a], lower[b, b1],
+                                       upper[b, b1], lower[b, b2], upper[b, b2], eps):
+                    continue
+                for t in range(n_tips):
+                    ta = ca + tips[t, a]
+                    if not _may_hit(ta, allowed, c1 + tips[t, b1], c2 + tips[t, b2], lower[b, a], upper[b, a],
+                                    lower[b, b1], upper[b, b1], lower[b, b2], upper[b, b2], eps):
                         continue
+                    hit = True  # the tip's segment enters box b: stop it eps short of the face
                     if allowed > 0.0:
-                        if ta < upper[b, a] and ta + allowed > lower[b, a] - eps:
-                            limit = lower[b, a] - eps - ta
-                            allowed = limit if limit > 0.0 else 0.0
-                            hit = True
-                    elif allowed < 0.0:
-                        if ta > lower[b, a] and ta + allowed < upper[b, a] + eps:
-                            limit = upper[b, a] + eps - ta
-                            allowed = limit if limit < 0.0 else 0.0
-                            hit = True
+                        limit = lower[b, a] - eps - ta
+                        allowed = limit if limit > 0.0 else 0.0
+                    else:
+                        limit = upper[b, a] + eps - ta
+                        allowed = limit if limit < 0.0 else 0.0
             x = positions[i, a] + allowed
             if x < domain_lower[a]:
                 x = domain_lower[a]
