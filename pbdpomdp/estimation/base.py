@@ -116,18 +116,22 @@ class Grid:
 
     @classmethod
     def standard(cls, resolution: float = 0.01) -> "Grid":
-        """x ∈ [0, 0.55], y ∈ [−0.45, 0.45], z ∈ [−0.25, 0.25] at 1 cm: 55 × 90 × 50 = 247,500 cells.
+        """x ∈ [−0.10, 0.55], y ∈ [−0.45, 0.45], z ∈ [−0.25, 0.25] at 1 cm: 65 × 90 × 50 = 292,500 cells.
 
+        ARCHITECTURE.md's box starts at the wall's surface (x = 0); ours reaches 10 cm behind it, as far
+        as the search world lets the plug go, because a plug slid past the wall's edge is pressed
+        behind the wall's plane and feels the wall's side from there: a grid that stops at x = 0
+        could not follow it (the cells inside the wall are solid and never hold mass).
         At another ``resolution`` each upper bound is raised to a whole number of cells (at 2 cm,
-        x ∈ [0, 0.56]: 28 × 45 × 25 cells).
+        x ∈ [−0.10, 0.56]: 33 × 45 × 25 cells).
         """
-        lower = np.array([0.0, -0.45, -0.25])
+        lower = np.array([-0.10, -0.45, -0.25])
         counts = np.ceil((np.array([0.55, 0.45, 0.25]) - lower) / resolution - 1e-9)
         return cls(lower, lower + counts * resolution, resolution)
 
     @classmethod
     def fine(cls) -> "Grid":
-        """The standard box at 5 mm: 110 × 180 × 100 = 1,980,000 cells."""
+        """The standard box at 5 mm: 130 × 180 × 100 = 2,340,000 cells."""
         return cls.standard(0.005)
 
     @property

@@ -8,15 +8,16 @@ from pbdpomdp.world import Box
 
 
 def test_standard_and_fine_grids():
-    assert Grid.standard().shape == (55, 90, 50) and Grid.standard().size == 247_500
-    assert Grid.fine().shape == (110, 180, 100)
+    assert Grid.standard().shape == (65, 90, 50) and Grid.standard().size == 292_500
+    assert Grid.fine().shape == (130, 180, 100)
+    np.testing.assert_allclose(Grid.standard(0.02).upper, [0.56, 0.45, 0.25])
 
 
 def test_index_position_round_trip():
     grid = Grid.standard()
-    index = np.array([[0, 0, 0], [54, 89, 49], [10, 20, 30]])
+    index = np.array([[0, 0, 0], [64, 89, 49], [10, 20, 30]])
     np.testing.assert_array_equal(grid.index_of(grid.position_of(index)), index)
-    assert grid.index_of([10.0, 10.0, 10.0]).tolist() == [54, 89, 49]  # clipped
+    assert grid.index_of([10.0, 10.0, 10.0]).tolist() == [64, 89, 49]  # clipped
 
 
 def test_bad_grids_and_prior_boxes():

@@ -1,0 +1,131 @@
+"""Importance of data (§4.6.3, Fig. 4.17-4.20): the worst two teachers alone, and Q-Greedy.
+
+* The two teachers who travelled furthest to the socket's edge on socket A (measured on the simulated
+  demonstrations, not assumed) each give a GMM and a Q-EM policy learned from their 15 socket-A
+  demonstrations only; the four policies search under Experiment 1's conditions.
+* Q-Greedy: 150 searches of the noisy Greedy demonstrator (Greedy plus an Ornstein-Uhlenbeck
+  perturbation of its direction), each ending when the socket is found (the goal, rewarded), are
+  replayed through the point-mass filter and fed to the critic and Q-EM; the Q-Greedy policy is
+  compared with Greedy under Experiment 1's conditions.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from pbdpomdp.estimation import ACTIVE_THRESHOLD, PointMassFilter
+from pbdpomdp.io.dataset import DemoSet, Demonstration
+from pbdpomdp.policy.learn import learn_policy
+from pbdpomdp.studies import exp1
+from pbdpomdp.studies.results import SearchResults, SearchStudyConfig
+from pbdpomdp.studies.runner import Runner, Task
+from pbdpomdp.studies.search import (RolloutSettings, baseline_policies, distances, learned_policies,
+                                     run_conditions, search_rollout, study_learn_config, teacher_demonstrations)
+from pbdpomdp.studies.stats import ALPHA, Finding, directional_finding
+from pbdpomdp.world import World
+
+__all__ = ["Config", "run", "worst_teachers", "q_greedy_demonstrations"]
+
+STUDY = "data"
+
+
+@dataclass(frozen=True)
+class Config(SearchStudyConfig):
+    """25 searches per policy and condition; ``greedy_searches`` noisy-greedy demonstrations (150)."""
+
+    greedy_searches: int = 150
+
+    @classmethod
+    def quick(cls):
+        return cls(runs=2, trials_per_socket=2, greedy_searches=4, settings=RolloutSettings(max_steps=2500))
+
+    def scaled(self, factor: float):
+        return dataclasses.replace(self, runs=max(1, int(round(self.runs * factor))),
+                                   greedy_searches=max(2, int(round(self.greedy_searches * factor))))
+
+
+def worst_teachers(config: SearchStudyConfig, n: int = 2) -> list[int]:
+    """The ``n`` teachers with the largest median distance to the socket's edge on socket A."""
+    demos = teacher_demonstrations(config.seed, config.trials_per_socket).select(socket="A")
+    by_teacher: dict[int, list[float]] = {}
+    for demo in demos:
+        end = demo.edge_at if demo.edge_at is not None else len(demo) - 1
+        path = np.asarray(demo.true_position[:end + 1])
+        by_teacher.setdefault(int(demo.meta["teacher"]), []).append(float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()))
+    ranked = sorted(by_teacher, key=lambda t: np.median(by_teacher[t]), reverse=True)
+    return ranked[:n]
+
+
+def q_greedy_demonstrations(config: Config, runner: Runner | None) -> DemoSet:
+    """The noisy Greedy demonstrator's searches as demonstrations with beliefs (goal: the socket found)."""
+    from pbdpomdp.policy.baselines import make_policy
+
+    start = exp1.conditions()[0]
+    tasks = [Task((STUDY, "q-greedy-demo", "noisy-greedy", f"{i:04d}"), search_rollout,
+                  {"policy": make_policy("noisy-greedy"), "settings": config.settings, "record": True,
+                   "condition": dataclasses.replace(start, name="start-region", start=None)})
+             for i in range(config.greedy_searches)]
+    plain = Runner(workers=runner.workers, scheduler=runner.scheduler) if runner else Runner()
+    demos = []
+    for index, (key, result) in enumerate(plain.run(tasks, config.seed).items()):
+        r = result["recording"]
+        last = len(r["time"]) - 1
+        demos.append(Demonstration(
+            time=r["time"], velocity=r["velocity"], angular_velocity=r["angular_velocity"], wrench=r["wrench"],
+            feature=r["feature"].astype(int), belief=None, true_position=r["true_position"],
+            meta={"teacher": 0, "socket": "A", "trial": index, "success": bool(result["success"]),
+                  "source": "noisy-greedy", "socket_position": [0.0, 0.0, 0.0]},
+            edge_at=last if result["success"] else None, connected_at=last if result["success"] else None))
+    pmf = PointMassFilter(World.default("A"), active_threshold=ACTIVE_THRESHOLD)
+    return DemoSet(demos, meta={"source": "noisy-greedy"}).with_beliefs(pmf)
+
+
+def findings(grouped: dict, worst: list[int]) -> list[Finding]:
+    out = []
+    for condition, by_policy in grouped.items():
+        d = {p: distances(r) for p, r in by_policy.items()}
+        for teacher in worst:
+            g, q = f"GMM #{teacher}", f"Q-EM #{teacher}"
+            if {g, q} <= set(d):
+                out.append(directional_finding(STUDY, f"{condition}: Q-EM of teacher #{teacher} travels less than "
+                                               f"GMM of teacher #{teacher}", "§4.6.3, Fig. 4.20", d[q], d[g], (q, g)))
+        if {"Q-Greedy", "Greedy"} <= set(d):
+            from scipy import stats
+
+            p = float(stats.mannwhitneyu(d["Q-Greedy"], d["Greedy"], alternative="two-sided").pvalue)
+            out.append(Finding(STUDY, f"{condition}: Q-Greedy is no better than Greedy (no difference)",
+                               "§4.6.3", "reproduced" if p >= ALPHA or np.median(d["Q-Greedy"]) >= np.median(d["Greedy"])
+                               else "not reproduced", p,
+                               f"median Q-Greedy {np.median(d['Q-Greedy']):.3f} m vs Greedy {np.median(d['Greedy']):.3f} m "
+                               f"(two-sided MWU p = {p:.3g})"))
+    return out
+
+
+def run(config: Config, runner: Runner | None = None) -> SearchResults:
+    worst = worst_teachers(config)
+    policies: dict[str, Any] = {}
+    for teacher in worst:
+        learned = learned_policies(config.seed, config.trials_per_socket, teachers=(teacher,))
+        policies[f"GMM #{teacher}"] = learned["GMM"]
+        policies[f"Q-EM #{teacher}"] = learned["Q-EM"]
+    demos = q_greedy_demonstrations(config, runner)
+    qgreedy = learn_policy(demos, "qem", rng=np.random.default_rng(np.random.SeedSequence([config.seed, 4_6_3])),
+                           config=study_learn_config(demos))
+    policies["Q-Greedy"] = qgreedy.policy
+    policies["Greedy"] = baseline_policies()["Greedy"]
+    grouped = run_conditions(STUDY, exp1.conditions(), policies, config.runs, config.settings, config.seed,
+                             runner, config.to_json())
+    world = World(socket=config.settings.socket)
+    makers = exp1.figure_makers(grouped, world, prefix=STUDY)
+    makers = [m for m in makers if "contacts" not in m[1]]
+    extra = {"worst_teachers": worst, "q_greedy_demonstrations": len(demos),
+             "q_greedy_successes": int(sum(d.meta["success"] for d in demos))}
+    results = SearchResults(STUDY, "Importance of data: the worst teachers and Q-Greedy", config, grouped,
+                            findings(grouped, worst), figure_makers=makers, extra=extra)
+    results.sections.append(("Data", f"Worst two teachers by median distance to the socket's edge on socket A: "
+                                     f"{', '.join(f'#{t}' for t in worst)}. Q-Greedy learned from {len(demos)} noisy-greedy "
+                                     f"searches ({extra['q_greedy_successes']} found the socket)."))
+    return results

@@ -1,0 +1,121 @@
+"""Experiment 1 (§4.6.1-§4.6.2, Fig. 4.13-4.15a): three true starts, uniform prior over the start region.
+
+Center, Left and Right: the true plug starts 0.45 m from the wall at mid-height of the start region,
+facing the socket (y = 0), the wall's left part (y = +0.3) or its right part (y = −0.3); the prior is
+uniform over the start region (x ∈ [0.40, 0.50], y ∈ [−0.40, 0.40], z ∈ [0.05, 0.20]). Each policy —
+GMM, Q-EM (both from the teachers' socket-A demonstrations), Greedy, Spiral — searches 25 times per
+condition; the distance travelled until the socket's edge is compared, and the first contacts with
+the wall are kept (Fig. 4.14).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from pbdpomdp.studies import figures
+from pbdpomdp.studies.results import SearchResults, SearchStudyConfig
+from pbdpomdp.studies.runner import Runner
+from pbdpomdp.studies.search import (Condition, baseline_policies, distances, learned_policies, run_conditions,
+                                     start)
+from pbdpomdp.studies.stats import ALPHA, Finding, directional_finding
+from pbdpomdp.world import World
+
+__all__ = ["Config", "run", "CONDITIONS", "conditions", "findings"]
+
+STUDY = "exp1"
+CONDITIONS = ("Center", "Left", "Right")
+
+
+@dataclass(frozen=True)
+class Config(SearchStudyConfig):
+    """Experiment 1: 25 searches per policy and condition (the thesis's count)."""
+
+
+def conditions(socket_position: tuple[float, float] = (0.0, 0.0)) -> list[Condition]:
+    """Center, Left (+y) and Right (−y) true starts with the uniform start-region prior."""
+    return [Condition("Center", start(0.0), socket_position=socket_position),
+            Condition("Left", start(0.30), socket_position=socket_position),
+            Condition("Right", start(-0.30), socket_position=socket_position)]
+
+
+def policies_for(config: SearchStudyConfig, learned: dict[str, Any] | None = None) -> dict[str, Any]:
+    learned = learned or learned_policies(config.seed, config.trials_per_socket)
+    return {"GMM": learned["GMM"], "Q-EM": learned["Q-EM"], **baseline_policies()}
+
+
+def _first_contacts(records: list[dict]) -> np.ndarray:
+    points = [r["first_contact"] for r in records if r["first_contact"] is not None]
+    return np.array(points, dtype=float).reshape(-1, 3)
+
+
+def first_contact_findings(grouped: dict, socket_position=(0.0, 0.0), study: str = STUDY) -> list[Finding]:
+    """Fig. 4.14: Q-EM's first contacts nearer the socket than GMM's; Greedy's the most spread in y."""
+    out = []
+    centre = grouped.get("Center", {})
+    if {"GMM", "Q-EM", "Greedy"} <= set(centre):
+        socket = np.asarray(socket_position, dtype=float)
+        near = {p: np.linalg.norm(_first_contacts(centre[p])[:, 1:] - socket, axis=1) for p in ("GMM", "Q-EM")}
+        if all(len(v) for v in near.values()):
+            out.append(directional_finding(
+                study, "Center: Q-EM's first contacts with the wall are closer to the socket than GMM's",
+                "§4.6.1, Fig. 4.14", near["Q-EM"], near["GMM"], ("Q-EM", "GMM")))
+        y = {p: _first_contacts(centre[p])[:, 1] for p in ("GMM", "Q-EM", "Greedy")}
+        if all(len(v) > 2 for v in y.values()):
+            p_value = float(stats.levene(y["Greedy"], np.concatenate([y["GMM"], y["Q-EM"]])).pvalue)
+            wider = np.std(y["Greedy"]) > max(np.std(y["GMM"]), np.std(y["Q-EM"]))
+            verdict = "reproduced" if wider and p_value < ALPHA else ("partly" if wider else "not reproduced")
+            out.append(Finding(study, "Center: Greedy's first contacts spread across the wall more than GMM's "
+                               "and Q-EM's", "§4.6.1, Fig. 4.14", verdict, p_value,
+                               f"sd of y: Greedy {np.std(y['Greedy']):.3f} m, GMM {np.std(y['GMM']):.3f} m, "
+                               f"Q-EM {np.std(y['Q-EM']):.3f} m (Levene p = {p_value:.3g})"))
+    return out
+
+
+def findings(grouped: dict, study: str = STUDY) -> list[Finding]:
+    """The findings of §4.6.2 about Experiment 1 (and Fig. 4.14), tested on ``grouped``."""
+    out = []
+    for condition, by_policy in grouped.items():
+        d = {p: distances(r) for p, r in by_policy.items()}
+        if {"GMM", "Q-EM"} <= set(d):
+            out.append(directional_finding(study, f"{condition}: Q-EM travels less than GMM",
+                                           "§4.6.2, Fig. 4.15a", d["Q-EM"], d["GMM"], ("Q-EM", "GMM")))
+        if condition == "Center" and {"Q-EM", "Greedy"} <= set(d):
+            out.append(directional_finding(study, "Center: Q-EM travels less than Greedy",
+                                           "§4.6.2", d["Q-EM"], d["Greedy"], ("Q-EM", "Greedy")))
+        if condition in ("Left", "Right") and {"GMM", "Q-EM", "Greedy"} <= set(d):
+            for p in ("GMM", "Q-EM"):
+                out.append(directional_finding(study, f"{condition}: {p} travels less than Greedy",
+                                               "§4.6.2", d[p], d["Greedy"], (p, "Greedy")))
+    return out + first_contact_findings(grouped, study=study)
+
+
+def figure_makers(grouped: dict, world: World, prefix: str = "exp1") -> list:
+    """Box plots, trajectories per condition, first contacts."""
+    makers = [("Distance travelled until the socket's edge (Fig. 4.15a)", f"{prefix}_distance.png",
+               lambda p: figures.distance_boxplot({c: {k: distances(v) for k, v in g.items()} for c, g in grouped.items()},
+                                                  p, f"{prefix}: distance to the socket's edge"))]
+    for condition, by_policy in grouped.items():
+        paths = {k: [np.array(r["path"]) for r in v] for k, v in by_policy.items()}
+        makers.append((f"{condition}: trajectories (Fig. 4.13)", f"{prefix}_paths_{condition}.png",
+                       lambda p, paths=paths, c=condition: figures.trajectories(paths, world, p, f"{prefix} {c}")))
+    for condition in ("Center", "Right"):
+        if condition in grouped:
+            contacts = {k: _first_contacts(v) for k, v in grouped[condition].items()}
+            makers.append((f"{condition}: first contacts with the wall (Fig. 4.14)", f"{prefix}_contacts_{condition}.png",
+                           lambda p, contacts=contacts, c=condition: figures.first_contacts(
+                               contacts, world, p, title=f"{prefix} {c}: first contact with the wall")))
+    return makers
+
+
+def run(config: Config, runner: Runner | None = None, learned: dict[str, Any] | None = None) -> SearchResults:
+    """Run Experiment 1; ``learned`` may supply the GMM and Q-EM policies (else they are learned)."""
+    if not isinstance(config, SearchStudyConfig):
+        raise ValueError(f"config must be an exp1 Config, got {type(config).__name__}")
+    grouped = run_conditions(STUDY, conditions(), policies_for(config, learned), config.runs, config.settings,
+                             config.seed, runner, config.to_json())
+    world = World(socket=config.settings.socket)
+    return SearchResults(STUDY, "Experiment 1: three start conditions", config, grouped, findings(grouped),
+                         figure_makers=figure_makers(grouped, world))

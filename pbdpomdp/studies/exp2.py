@@ -1,0 +1,57 @@
+"""Experiment 2 (§4.6.1-§4.6.2, Fig. 4.13 middle, Fig. 4.15b): believed and true starts far apart.
+
+Case 1: the belief is a box facing the wall's left edge (y ∈ [0.20, 0.40]) while the true plug starts
+facing the socket (y = 0). Case 2: the belief faces the right edge (y ∈ [−0.40, −0.20]) while the
+true plug starts facing the left edge (y = +0.35). Both at the start region's depth and height range;
+25 searches per policy and case.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from pbdpomdp.studies import exp1
+from pbdpomdp.studies.results import SearchResults, SearchStudyConfig
+from pbdpomdp.studies.runner import Runner
+from pbdpomdp.studies.search import Condition, distances, run_conditions, start
+from pbdpomdp.studies.stats import Finding, directional_finding
+from pbdpomdp.world import World
+
+__all__ = ["Config", "run", "conditions", "findings"]
+
+STUDY = "exp2"
+
+
+@dataclass(frozen=True)
+class Config(SearchStudyConfig):
+    """Experiment 2: 25 searches per policy and case."""
+
+
+def conditions() -> list[Condition]:
+    return [
+        Condition("Case 1", start(0.0), prior_lower=(0.40, 0.20, 0.05), prior_upper=(0.50, 0.40, 0.20)),
+        Condition("Case 2", start(0.35), prior_lower=(0.40, -0.40, 0.05), prior_upper=(0.50, -0.20, 0.20)),
+    ]
+
+
+def findings(grouped: dict) -> list[Finding]:
+    out = []
+    for case, by_policy in grouped.items():
+        d = {p: distances(r) for p, r in by_policy.items()}
+        if {"GMM", "Q-EM"} <= set(d):
+            out.append(directional_finding(STUDY, f"{case}: Q-EM travels less than GMM", "§4.6.2, Fig. 4.15b",
+                                           d["Q-EM"], d["GMM"], ("Q-EM", "GMM")))
+    if {"Case 1", "Case 2"} <= set(grouped) and "Q-EM" in grouped["Case 1"] and "Q-EM" in grouped["Case 2"]:
+        out.append(directional_finding(STUDY, "Q-EM travels less in Case 2 (true start at an edge) than in Case 1",
+                                       "§4.6.2", distances(grouped["Case 2"]["Q-EM"]),
+                                       distances(grouped["Case 1"]["Q-EM"]), ("Case 2", "Case 1")))
+    return out
+
+
+def run(config: Config, runner: Runner | None = None, learned: dict[str, Any] | None = None) -> SearchResults:
+    grouped = run_conditions(STUDY, conditions(), exp1.policies_for(config, learned), config.runs, config.settings,
+                             config.seed, runner, config.to_json())
+    world = World(socket=config.settings.socket)
+    makers = exp1.figure_makers(grouped, world, prefix=STUDY)
+    return SearchResults(STUDY, "Experiment 2: belief and truth apart", config, grouped, findings(grouped),
+                         figure_makers=[m for m in makers if "contacts" not in m[1]])

@@ -1,0 +1,267 @@
+"""Shared machinery of the search-phase studies (§4.6.1-§4.6.4): conditions, one rollout, policies.
+
+A rollout puts a :class:`~pbdpomdp.policy.control.SearchAgent` (a point-mass filter, a policy and the
+§4.5 controller) in the kinematic search world (:mod:`pbdpomdp.envs.search`) with the plug at a true
+start and the filter's prior over a box, and runs it until the plug first touches the socket (the
+search phase ends at the socket's edge) or the step budget runs out. It records the distance the true
+plug travelled, the path, the first contact with the wall (Fig. 4.14) and whether the socket was
+reached. Policies are learned once per process from the simulated teachers' socket-A demonstrations
+(GMM by EM, Q-EM by fitted policy evaluation + TD-weighted EM, §4.4) and translated with the socket.
+"""
+from __future__ import annotations
+
+import functools
+import logging
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from pbdpomdp.envs.search import START_REGION, SearchConfig, SearchEnv
+from pbdpomdp.estimation import ACTIVE_THRESHOLD, Grid, PointMassFilter
+from pbdpomdp.policy.control import ControllerConfig, SearchAgent, SearchController
+from pbdpomdp.studies.runner import Runner, Task
+from pbdpomdp.world import Box, ContactFeature, World
+
+__all__ = [
+    "Condition", "RolloutSettings", "search_rollout", "rollout_tasks", "group_results", "distances",
+    "teacher_demonstrations", "learned_policies", "learn_gmm_qem", "baseline_policies", "START_BOX", "condition_json",
+]
+
+log = logging.getLogger(__name__)
+
+START_BOX = Box(START_REGION[0], START_REGION[1])
+# Observation streams kept when a rollout is recorded as a demonstration (``params["record"]``).
+_RECORDED = ("time", "velocity", "angular_velocity", "wrench", "feature", "true_position")
+_START_CENTRE_X, _START_CENTRE_Z = 0.45, 0.125
+
+
+@dataclass(frozen=True)
+class Condition:
+    """A start condition: the true start (None: uniform over the start region at every search) and
+    the prior box (wall frame, m), the socket's position on the wall (y, z)."""
+
+    name: str
+    start: tuple[float, float, float] | None
+    prior_lower: tuple[float, float, float] = START_REGION[0]
+    prior_upper: tuple[float, float, float] = START_REGION[1]
+    socket_position: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("start", "prior_lower", "prior_upper"):
+            if name == "start" and self.start is None:
+                continue
+            value = np.asarray(getattr(self, name), dtype=float)
+            if value.shape != (3,) or not np.all(np.isfinite(value)):
+                raise ValueError(f"condition {self.name!r}: {name} must be a finite (3,) vector")
+            object.__setattr__(self, name, tuple(float(v) for v in value))
+        object.__setattr__(self, "socket_position", tuple(float(v) for v in self.socket_position))
+
+    @property
+    def prior(self) -> Box:
+        return Box(self.prior_lower, self.prior_upper)
+
+
+def condition_json(condition: Condition) -> dict:
+    return asdict(condition)
+
+
+@dataclass(frozen=True)
+class RolloutSettings:
+    """How a search rollout runs (SI units).
+
+    Attributes
+    ----------
+    socket : {"A", "B", "C"}
+    max_steps : int
+        Step budget at 100 Hz (the search is truncated and counted as a failure after it).
+    min_speed, max_speed : float
+        β1, β2 of the speed law (Eq. 4.5.5), m/s. The thesis's robot moved at about 1 cm/s; the
+        simulated search phase moves at up to 5 cm/s to keep studies short (the distance travelled,
+        which is what is compared, does not depend on the speed in the kinematic world).
+    grid_resolution : float
+        Point-mass filter cell size, m.
+    path_stride : int
+        Keep every n-th position of the path in the results.
+    """
+
+    socket: str = "A"
+    max_steps: int = 8000
+    min_speed: float = 0.02
+    max_speed: float = 0.05
+    grid_resolution: float = 0.01
+    path_stride: int = 10
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.max_steps, int) and self.max_steps > 0):
+            raise ValueError(f"max_steps must be a positive int, got {self.max_steps!r}")
+        if not (0 < self.min_speed <= self.max_speed):
+            raise ValueError(f"need 0 < min_speed <= max_speed, got {self.min_speed}, {self.max_speed}")
+        if not (isinstance(self.path_stride, int) and self.path_stride >= 1):
+            raise ValueError(f"path_stride must be an int >= 1, got {self.path_stride!r}")
+
+
+def search_rollout(params: dict, rng: np.random.Generator) -> dict:
+    """One search: ``params`` holds "policy" (a Policy), "condition" and "settings"; JSON-able result."""
+    condition: Condition = params["condition"]
+    settings: RolloutSettings = params["settings"]
+    policy = params["policy"]
+    world = World(socket=settings.socket, socket_position=np.array([0.0, *condition.socket_position]))
+    env_rng, agent_rng = rng.spawn(2)
+    env = SearchEnv(SearchConfig(socket=settings.socket, socket_position=condition.socket_position,
+                                 start=condition.start, termination="search", max_steps=settings.max_steps),
+                    seed=env_rng)
+    grid = Grid.standard(settings.grid_resolution)
+    filt = PointMassFilter(world, grid, active_threshold=ACTIVE_THRESHOLD)
+    controller = SearchController(ControllerConfig(min_speed=settings.min_speed, max_speed=settings.max_speed))
+    agent = SearchAgent(filt, policy, controller, world)
+    agent.reset(condition.prior, agent_rng)
+    step = env.reset()
+    last = np.array(step.observation["true_position"])
+    path = [last.tolist()]
+    distance, first_contact, steps = 0.0, None, 0
+    record = {k: [] for k in _RECORDED} if params.get("record") else None
+    while not step.last():
+        if record is not None:
+            for k in _RECORDED:
+                record[k].append(np.array(step.observation[k], dtype=float))
+        step = env.step(agent.act(step.observation))
+        steps += 1
+        position = np.asarray(step.observation["true_position"])
+        distance += float(np.linalg.norm(position - last))
+        last = position
+        if first_contact is None and int(step.observation["feature"]) & ContactFeature.SURFACE:
+            first_contact = position.tolist()
+        if steps % settings.path_stride == 0:
+            path.append(position.tolist())
+    path.append(last.tolist())
+    belief = agent.belief_.as_vector() if steps else np.full(4, np.nan)
+    extra = {}
+    if record is not None:
+        for k in _RECORDED:
+            record[k].append(np.array(step.observation[k], dtype=float))
+        extra["recording"] = {k: np.array(v) for k, v in record.items()}
+    return {
+        **extra,
+        "distance": distance,
+        "success": bool(step.observation["socket_edge"]),
+        "steps": steps,
+        "first_contact": first_contact,
+        "path": path,
+        "final_belief": [float(v) for v in belief],
+        "recoveries": int(filt.recoveries_),
+    }
+
+
+def rollout_tasks(study: str, conditions: list[Condition], policies: dict[str, Any], runs: int,
+                  settings: RolloutSettings) -> list[Task]:
+    """One task per (condition, policy, run), keyed (study, condition, policy, index)."""
+    return [
+        Task((study, condition.name, name, f"{index:04d}"), search_rollout,
+             {"policy": policy, "condition": condition, "settings": settings})
+        for condition in conditions for name, policy in policies.items() for index in range(runs)
+    ]
+
+
+def group_results(results: dict[tuple[str, ...], dict]) -> dict[str, dict[str, list[dict]]]:
+    """{condition: {policy: [result, ...]}} from the runner's {key: result} (keys in run order)."""
+    grouped: dict[str, dict[str, list[dict]]] = {}
+    for key, result in results.items():
+        _, condition, policy, _index = key
+        grouped.setdefault(condition, {}).setdefault(policy, []).append(result)
+    return grouped
+
+
+def distances(records: list[dict]) -> np.ndarray:
+    """Distances travelled (N,) m of a list of rollout results."""
+    return np.array([r["distance"] for r in records], dtype=float)
+
+
+# -- teachers and learned policies ------------------------------------------------------------
+@functools.lru_cache(maxsize=4)
+def teacher_demonstrations(seed: int, trials_per_socket: int, n_jobs: int = 1):
+    """The simulated teachers' protocol (§4.3.1) with beliefs replayed by a point-mass filter.
+
+    Cached per process, so the studies of ``study all`` share one protocol run.
+    """
+    from pbdpomdp.envs.teachers import run_protocol
+
+    demos = run_protocol(seed, trials_per_socket, n_jobs=n_jobs)
+    filters: dict[str, PointMassFilter] = {}
+
+    def factory(demo):
+        socket = demo.meta.get("socket", "A")
+        if socket not in filters:
+            filters[socket] = PointMassFilter(World.default(socket), active_threshold=ACTIVE_THRESHOLD)
+        return filters[socket]
+
+    return demos.with_beliefs(factory)
+
+
+@functools.lru_cache(maxsize=8)
+def learned_policies(seed: int, trials_per_socket: int, teachers: tuple[int, ...] | None = None,
+                     n_jobs: int = 1) -> dict[str, Any]:
+    """GMM and Q-EM policies learned from the simulated teachers' socket-A demonstrations (cached)."""
+    demos = teacher_demonstrations(seed, trials_per_socket, n_jobs).select(socket="A")
+    return learn_gmm_qem(demos, seed, teachers)
+
+
+def learn_gmm_qem(demos, seed: int, teachers: tuple[int, ...] | None = None) -> dict[str, Any]:
+    """GMM (EM) and Q-EM (critic + TD-weighted EM) policies from demonstrations with beliefs.
+
+    Returns {"GMM": policy, "Q-EM": policy, "gmm_result": LearnResult, "qem_result": LearnResult}.
+    """
+    from pbdpomdp.policy.learn import learn_policy
+
+    config = study_learn_config(demos)
+    gmm_rng, qem_rng = np.random.default_rng(np.random.SeedSequence([seed, 46])).spawn(2)
+    gmm = learn_policy(demos, "gmm", rng=gmm_rng, config=config, teachers=teachers)
+    qem = learn_policy(demos, "qem", rng=qem_rng, config=config, teachers=teachers)
+    return {"GMM": gmm.policy, "Q-EM": qem.policy, "gmm_result": gmm, "qem_result": qem}
+
+
+def study_learn_config(demos):
+    """Learning settings of the studies.
+
+    The critic's transitions are 10 samples (0.1 s) apart: with the chapter's γ = 0.99 per transition
+    at the recordings' 100 Hz the value would look about 1 s ahead and be ~0 over nearly every
+    demonstration, leaving Q-EM no signal; TD-error weights are rescaled between their 1 % and 99 %
+    quantiles so that the few large errors at connection do not squeeze all others together.
+    About 30,000 policy samples are kept for EM.
+    """
+    from pbdpomdp.policy.learn import LearnConfig
+
+    return LearnConfig(subsample=_subsample(demos), critic_stride=10, weight_clip_quantile=0.01)
+
+
+def _subsample(demos) -> int:
+    """Keep about 30,000 policy samples (EM cost), whatever the number of demonstrations."""
+    total = sum(len(d) for d in demos)
+    return max(1, total // 30_000)
+
+
+def baseline_policies() -> dict[str, Any]:
+    """Greedy and Spiral (§4.6, §4.2.1)."""
+    from pbdpomdp.policy.baselines import make_policy
+
+    return {"Greedy": make_policy("greedy"), "Spiral": make_policy("spiral")}
+
+
+def start(y: float, z: float = _START_CENTRE_Z, x: float = _START_CENTRE_X) -> tuple[float, float, float]:
+    """A true start facing (y, z) on the wall, ``x`` m from it."""
+    return (x, y, z)
+
+
+def run_conditions(study: str, conditions: list[Condition], policies: dict[str, Any], runs: int,
+                   settings: RolloutSettings, seed: int, runner: Runner | None,
+                   config_json: dict) -> dict[str, dict[str, list[dict]]]:
+    """Run every (condition, policy) ``runs`` times through ``runner``; grouped results."""
+    runner = runner or Runner()
+    runner.open_store(study, config_json)
+    tasks = rollout_tasks(study, conditions, policies, runs, settings)
+    return group_results(runner.run(tasks, seed))
+
+
+def with_socket(condition: Condition, socket_position: tuple[float, float]) -> Condition:
+    return replace(condition, socket_position=socket_position)
+
