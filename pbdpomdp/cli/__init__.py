@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from pbdpomdp import __version__
 
 #: Sub-modules of ``pbdpomdp.cli`` that register subcommands, in the order ``--help`` lists them.
-COMMANDS: tuple[str, ...] = ("bench", "data", "learn")
+COMMANDS: tuple[str, ...] = ("demo", "study", "learn", "data", "bench")
 
 
 def build_parser() -> argparse.ArgumentParser:

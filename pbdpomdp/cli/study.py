@@ -16,6 +16,11 @@ from pathlib import Path
 STUDIES = {
     "teachers": "pbdpomdp.studies.teachers",
     "toy2d": "pbdpomdp.studies.toy2d",
+    "exp1": "pbdpomdp.studies.exp1",
+    "exp2": "pbdpomdp.studies.exp2",
+    "exp3": "pbdpomdp.studies.exp3",
+    "data": "pbdpomdp.studies.data",
+    "generalisation": "pbdpomdp.studies.generalisation",
 }
 
 
@@ -44,8 +49,8 @@ def make_config(module, quick: bool, runs: float | None):
 
 
 def run_study(name: str, *, quick: bool = False, runs: float | None = None, workers: int = 1,
-              scheduler: str | None = None, out: Path | None = None, progress: bool = True) -> list[Path]:
-    """Run study ``name`` and save its results into ``out``; returns the files written."""
+              scheduler: str | None = None, out: Path | None = None, progress: bool = True):
+    """Run study ``name`` and save its results into ``out``; returns (results, files written)."""
     from pbdpomdp.studies.runner import Runner
 
     if name not in STUDIES:
@@ -61,7 +66,7 @@ def run_study(name: str, *, quick: bool = False, runs: float | None = None, work
         results = module.run(config)
     if bar is not None:
         bar.close()
-    return results.save(out)
+    return results, results.save(out)
 
 
 def _progress_bar(name: str):
@@ -85,12 +90,26 @@ def _progress_bar(name: str):
 
 
 def run(args: argparse.Namespace) -> int:
-    names = sorted(STUDIES) if args.name == "all" else [args.name]
-    base = args.out
-    for name in names:
-        out = (base / name if len(names) > 1 else base) if base is not None else None
-        files = run_study(name, quick=args.quick, runs=args.runs, workers=args.workers,
-                          scheduler=args.scheduler, out=out)
-        report = next((f for f in files if Path(f).name == "report.md"), None)
-        print(f"{name}: wrote {len(files)} files" + (f"; report: {report}" if report else ""))
+    if args.name != "all":
+        _, files = run_study(args.name, quick=args.quick, runs=args.runs, workers=args.workers,
+                             scheduler=args.scheduler, out=args.out)
+        print(f"{args.name}: wrote {len(files)} files; report: {_report(files)}")
+        return 0
+    base = args.out if args.out is not None else Path("pbdpomdp-study-all")
+    findings, links = [], []
+    for name in STUDIES:
+        results, files = run_study(name, quick=args.quick, runs=args.runs, workers=args.workers,
+                                   scheduler=args.scheduler, out=base / name)
+        findings.extend(getattr(results, "findings", None) or [])
+        links.append(f"- [{name}]({name}/report.md)")
+        print(f"{name}: wrote {len(files)} files; report: {_report(files)}")
+    from pbdpomdp.studies.report import write_report
+
+    report = write_report(base, "All studies", [("Studies", "\n".join(links))], [],
+                          {"studies": list(STUDIES), "quick": args.quick, "runs": args.runs}, 0, findings)
+    print(f"all: report {report}")
     return 0
+
+
+def _report(files) -> Path | None:
+    return next((Path(f) for f in files if Path(f).name == "report.md"), None)

@@ -1,0 +1,107 @@
+"""`pbdpomdp demo`: the whole method in one command, through the same path as real recordings.
+
+1. simulate the ten blindfolded teachers (the protocol of §4.3.1),
+2. write every trial as a ROS 1 bag, exactly as a lab would record it,
+3. import the bags (wrench + pose topics -> velocities, features, beliefs by the point-mass filter),
+4. learn the GMM policy (EM) and the Q-EM policy (critic + TD-weighted EM) from socket A,
+5. run Experiment 1 (Center, Left, Right) with GMM, Q-EM, Greedy and Spiral,
+6. print the distances and the verdict on the thesis's central claim, and write report + figures.
+
+The default run is smaller than the thesis's (5 trials per teacher and socket, 10 searches per policy
+and condition) so that it finishes in minutes; ``pbdpomdp study exp1`` runs the thesis's counts.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("demo", help="teachers -> ROS bags -> import -> GMM/Q-EM -> Experiment 1")
+    parser.add_argument("--out", type=Path, default=Path("pbdpomdp-demo"), metavar="DIR",
+                        help="output folder (default ./pbdpomdp-demo)")
+    parser.add_argument("--quick", action="store_true", help="a tiny run (under a minute)")
+    parser.add_argument("--seed", type=int, default=0, help="root seed")
+    parser.add_argument("--workers", type=int, default=2, metavar="N", help="worker processes")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from pbdpomdp.envs.teachers import run_protocol
+    from pbdpomdp.estimation import ACTIVE_THRESHOLD, PointMassFilter
+    from pbdpomdp.io.rosbag import ImportOptions, export_bags, import_bags
+    from pbdpomdp.studies import exp1
+    from pbdpomdp.studies.runner import Runner
+    from pbdpomdp.studies.search import RolloutSettings, learn_gmm_qem
+    from pbdpomdp.world import World
+
+    out: Path = args.out
+    if out.exists() and any(out.iterdir()) and not (out / "demo.json").exists():
+        raise ValueError(f"{out} exists and is not a pbdpomdp demo folder: choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    trials = 1 if args.quick else 5
+    runs = 2 if args.quick else 10
+    settings = RolloutSettings(max_steps=2500 if args.quick else 8000)
+    started = time.time()
+
+    print(f"[1/5] simulating 10 teachers x {trials} trials x 2 sockets ...", flush=True)
+    demos = run_protocol(args.seed, trials, n_jobs=args.workers)
+    print(f"      {len(demos)} demonstrations, {sum(d.meta['success'] for d in demos)} connected")
+
+    bags = out / "bags"
+    print(f"[2/5] writing ROS 1 bags into {bags} ...", flush=True)
+    with tqdm(total=len(demos), unit="bag", leave=False) as bar:
+        export_bags(demos, bags, format="ros1", overwrite=True, progress=bar.update)
+
+    print("[3/5] importing the bags (beliefs replayed by the point-mass filter) ...", flush=True)
+    with tqdm(total=len(demos), unit="bag", leave=False) as bar:
+        imported = import_bags([bags], ImportOptions(), progress=bar.update)
+    imported.raise_if_failed()
+    socket_a = imported.demos.select(socket="A")
+    pmf = PointMassFilter(World.default("A"), active_threshold=ACTIVE_THRESHOLD)
+    socket_a = socket_a.with_beliefs(pmf)
+    socket_a.save(out / "socket_a_demonstrations.npz")
+
+    print(f"[4/5] learning GMM and Q-EM from {len(socket_a)} socket-A demonstrations ...", flush=True)
+    learned = learn_gmm_qem(socket_a, args.seed)
+    learned["GMM"].save(out / "policy_gmm.npz")
+    learned["Q-EM"].save(out / "policy_qem.npz")
+
+    print(f"[5/5] Experiment 1: {runs} searches per policy and condition ...", flush=True)
+    config = dataclasses.replace(exp1.Config(), seed=args.seed, runs=runs, trials_per_socket=trials,
+                                 settings=settings)
+    bar = tqdm(total=0, unit="search", leave=False)
+
+    def progress(done: int, total: int) -> None:
+        bar.total = total
+        bar.n = done
+        bar.refresh()
+
+    runner = Runner(workers=args.workers, store=out / "exp1" / "rollouts", progress=progress)
+    results = exp1.run(config, runner=runner, learned=learned)
+    bar.close()
+    results.sections.append(("Demo", f"Policies learned from {len(socket_a)} socket-A demonstrations imported "
+                                     f"from ROS 1 bags written by the simulated teachers ({len(demos)} trials)."))
+    files = results.save(out / "exp1")
+
+    print()
+    print(results.summary_markdown().split("\n\nPairwise")[0])
+    print()
+    verdicts = [f for f in results.findings if f.claim.endswith("Q-EM travels less than GMM")]
+    everywhere = all(f.verdict == "reproduced" for f in verdicts)
+    for f in verdicts:
+        print(f"  {f.claim}: {f.verdict} ({f.detail})")
+    print(f"Q-EM travels less than GMM: {'reproduced' if everywhere else 'not reproduced'}"
+          + ("" if everywhere else " (in every condition, at p < 0.05)"))
+    (out / "demo.json").write_text(json.dumps({
+        "seed": args.seed, "trials_per_socket": trials, "runs": runs, "seconds": time.time() - started,
+        "q_em_less_than_gmm": everywhere}))
+    report = next(f for f in files if Path(f).name == "report.md")
+    print(f"report: {report}  ({time.time() - started:.0f} s)")
+    return 0
+
