@@ -4,8 +4,8 @@ A rollout puts a :class:`~pbdpomdp.policy.control.SearchAgent` (a point-mass fil
 §4.5 controller) in the kinematic search world (:mod:`pbdpomdp.envs.search`) with the plug at a true
 start and the filter's prior over a box, and runs it until the plug first touches the socket (the
 search phase ends at the socket's edge) or the step budget runs out. It records the distance the true
-plug travelled, the path, the first contact with the wall (Fig. 4.14) and whether the socket was
-reached. Policies are learned once per process from the simulated teachers' socket-A demonstrations
+plug travelled, the path, the first contact with the wall or socket (Fig. 4.14) and whether the
+socket was reached. Policies are learned once per process from the simulated teachers' socket-A demonstrations
 (GMM by EM, Q-EM by fitted policy evaluation + TD-weighted EM, §4.4) and translated with the socket.
 """
 from __future__ import annotations
@@ -135,6 +135,8 @@ def search_rollout(params: dict, rng: np.random.Generator) -> dict:
         if steps % settings.path_stride == 0:
             path.append(position.tolist())
     path.append(last.tolist())
+    if first_contact is None and step.observation["socket_edge"]:
+        first_contact = last.tolist()  # the plug met the socket before it ever pressed on the wall
     belief = agent.belief_.as_vector() if steps else np.full(4, np.nan)
     extra = {}
     if record is not None:

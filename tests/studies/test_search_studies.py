@@ -1,0 +1,86 @@
+"""Search-phase studies: one rollout, a small exp1 end to end (locally, resumed, on a LocalCluster),
+the report, and bad input. Policies are injected (Greedy/Spiral stand in for the learned ones) so the
+machinery is tested without simulating the teachers."""
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from pbdpomdp.cli import main
+from pbdpomdp.policy.baselines import make_policy
+from pbdpomdp.studies import exp1, exp2, exp3, generalisation
+from pbdpomdp.studies.runner import Runner
+from pbdpomdp.studies.search import Condition, RolloutSettings, search_rollout, start
+
+SHORT = RolloutSettings(max_steps=1500, min_speed=0.05, max_speed=0.1)
+STAND_INS = {"GMM": make_policy("spiral"), "Q-EM": make_policy("greedy")}
+
+
+def small_config(**changes):
+    return dataclasses.replace(exp1.Config(), runs=2, trials_per_socket=1, settings=SHORT, **changes)
+
+
+def test_greedy_rollout_reaches_the_socket_from_the_center():
+    result = search_rollout({"policy": make_policy("greedy"), "condition": Condition("Center", start(0.0)),
+                             "settings": SHORT}, np.random.default_rng(0))
+    assert result["success"] and 0.43 < result["distance"] < 0.9
+    assert result["first_contact"] is not None and abs(result["first_contact"][0]) < 0.02
+    path = np.array(result["path"])
+    assert path.shape[1] == 3 and np.linalg.norm(np.diff(path, axis=0), axis=1).sum() <= result["distance"] + 1e-9
+
+
+def test_exp1_end_to_end_resumes_and_writes_its_report(tmp_path):
+    config = small_config()
+    results = exp1.run(config, Runner(workers=2, store=tmp_path / "rollouts"), learned=STAND_INS)
+    assert set(results.grouped) == {"Center", "Left", "Right"}
+    assert all(len(v) == 2 for g in results.grouped.values() for v in g.values())
+    claims = [f.claim for f in results.findings]
+    assert "Center: Q-EM travels less than GMM" in claims
+    assert all(f.verdict in ("reproduced", "not reproduced", "partly") for f in results.findings)
+    files = results.save(tmp_path / "out")
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "Q-EM travels less than GMM" in report and "exp1_distance.png" in report
+    data = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert data["config"]["runs"] == 2 and len(data["distances"]) == 12
+    assert all(f.exists() and f.stat().st_size > 0 for f in files)
+    # A second run on the same store reads every rollout back: the same results.
+    again = exp1.run(config, Runner(workers=1, store=tmp_path / "rollouts"), learned=STAND_INS)
+    assert again.table() == results.table()
+
+
+def test_a_small_study_on_a_dask_local_cluster_matches_the_local_run():
+    from distributed import LocalCluster
+
+    config = dataclasses.replace(small_config(), runs=1)
+    local = exp2.run(config, Runner(workers=1), learned=STAND_INS)
+    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster:
+        remote = exp2.run(config, Runner(scheduler=cluster.scheduler_address), learned=STAND_INS)
+    assert remote.table() == local.table()
+
+
+def test_conditions_of_the_studies():
+    names = [c.name for c in generalisation.conditions()]
+    assert names == ["Center", "Left", "Right", "Fixed"]
+    assert all(c.socket_position == generalisation.SOCKET_POSITION for c in generalisation.conditions())
+    case1, case2 = exp2.conditions()
+    assert case1.prior.lower[1] > case1.start[1]  # the belief is left of the truth
+    starts = exp3.grid_starts(150)
+    assert starts.shape == (150, 3) and len(np.unique(starts, axis=0)) == 150
+    assert len(exp3.grid_starts(20)) == 20
+
+
+def test_config_validation_and_scaling():
+    with pytest.raises(ValueError, match="runs"):
+        exp1.Config(runs=0)
+    with pytest.raises(ValueError, match="max_steps"):
+        RolloutSettings(max_steps=-1)
+    assert exp1.Config().scaled(0.2).runs == 5 and exp1.Config().scaled(0.001).runs == 1
+
+
+def test_study_cli_bad_input(capsys, tmp_path):
+    with pytest.raises(SystemExit):
+        main(["study", "nonsense"])
+    assert main(["study", "exp1", "--runs", "-1", "--out", str(tmp_path)]) == 2
+    assert "--runs must be positive" in capsys.readouterr().err
+    assert main(["study", "exp1", "--quick", "--scheduler", "localhost:1", "--out", str(tmp_path)]) == 2
