@@ -110,12 +110,46 @@ def figure_makers(grouped: dict, world: World, prefix: str = "exp1") -> list:
     return makers
 
 
+def policy_figure_makers(learned: dict[str, Any], world: World) -> list:
+    """The critic's value over the most likely state (Fig. 4.8), the best and worst demonstrations by
+    value gained (Fig. 4.9) and the policies' vector fields (Fig. 4.10), when the learning results are
+    at hand (``learned["qem_result"]``)."""
+    qem, gmm = learned.get("qem_result"), learned.get("gmm_result")
+    if qem is None or gmm is None or qem.critic is None:
+        return []
+    critic = qem.critic
+    transitions = qem.data.transitions
+    beliefs = np.array(transitions.beliefs, dtype=float)
+    beliefs[:, :3] += world.socket_position
+    values = np.asarray(critic.values_, dtype=float)
+    episodes = np.asarray(transitions.episode)
+    maps, gains = [], []
+    for e in np.unique(episodes):
+        rows = np.flatnonzero(episodes == e)
+        maps.append(beliefs[rows, :3])
+        gains.append(float(values[rows[-1]] - values[rows[0]]) if len(rows) > 1 else 0.0)
+    makers = [
+        ("Critic: value over the most likely state, states above a quarter of the maximum (Fig. 4.8)",
+         "value_function.png",
+         lambda p: figures.value_function(beliefs, values, world, p, threshold=0.25 * float(values.max()))),
+        ("GMM (EM) and Q-EM vector fields at two entropies and marginalised (Fig. 4.10)", "vector_fields.png",
+         lambda p: figures.policy_vector_fields(gmm.policy.model, p, qem=qem.policy.model, world=world)),
+    ]
+    if len(maps) >= 2:
+        makers.append(("Best and worst demonstrations by value gained, most likely state (Fig. 4.9)",
+                       "best_worst.png",
+                       lambda p: figures.best_worst_demonstrations(maps, np.array(gains), world, p,
+                                                                   k=min(5, len(maps) // 2))))
+    return makers
+
+
 def run(config: Config, runner: Runner | None = None, learned: dict[str, Any] | None = None) -> SearchResults:
     """Run Experiment 1; ``learned`` may supply the GMM and Q-EM policies (else they are learned)."""
     if not isinstance(config, SearchStudyConfig):
         raise ValueError(f"config must be an exp1 Config, got {type(config).__name__}")
+    learned = learned or learned_policies(config.seed, config.trials_per_socket)
     grouped = run_conditions(STUDY, conditions(), policies_for(config, learned), config.runs, config.settings,
                              config.seed, runner, config.to_json())
     world = World(socket=config.settings.socket)
     return SearchResults(STUDY, "Experiment 1: three start conditions", config, grouped, findings(grouped),
-                         figure_makers=figure_makers(grouped, world))
+                         figure_makers=figure_makers(grouped, world) + policy_figure_makers(learned, world))
