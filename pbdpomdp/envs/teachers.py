@@ -1020,7 +1020,7 @@ def _run_teacher(seed: int, specs: list[TrialSpec], time_limit: float, env_optio
 
 def run_protocol(seed: int = 0, trials_per_socket: int = 15, *, teachers: Iterable[int] = tuple(range(1, 11)),
                  time_limit: float = 120.0, n_jobs: int = 1, env_options: dict | None = None,
-                 overrides: dict[int, dict] | None = None) -> DemoSet:
+                 overrides: dict[int, dict] | None = None, blocks: Iterable[int] = (1, 2)) -> DemoSet:
     """The demonstration protocol of §4.3.1 with the simulated teachers.
 
     Parameters
@@ -1040,6 +1040,9 @@ def run_protocol(seed: int = 0, trials_per_socket: int = 15, *, teachers: Iterab
         Extra :class:`~pbdpomdp.envs.search.SearchConfig` fields (noise levels ...).
     overrides : dict, optional
         Per-teacher profile changes, ``{teacher: {field: value}}``.
+    blocks : iterable of int
+        Which socket blocks to run (1: the first socket, 2: the other); a part of the protocol gives
+        the same demonstrations as the whole one.
 
     Returns
     -------
@@ -1053,7 +1056,10 @@ def run_protocol(seed: int = 0, trials_per_socket: int = 15, *, teachers: Iterab
     if isinstance(n_jobs, bool) or not isinstance(n_jobs, (int, np.integer)) or n_jobs == 0:
         raise ValueError(f"n_jobs must be a non-zero int, got {n_jobs!r}")
     overrides = dict(overrides or {})
-    schedule = protocol_schedule(trials_per_socket, teachers)
+    blocks = tuple(int(b) for b in blocks)
+    if not blocks or any(b not in (1, 2) for b in blocks):
+        raise ValueError(f"blocks must be among (1, 2), got {blocks}")
+    schedule = [s for s in protocol_schedule(trials_per_socket, teachers) if s.block in blocks]
     tasks: list[list[TrialSpec]] = []
     for spec in schedule:
         if tasks and (tasks[-1][0].teacher, tasks[-1][0].block) == (spec.teacher, spec.block):
@@ -1071,6 +1077,7 @@ def run_protocol(seed: int = 0, trials_per_socket: int = 15, *, teachers: Iterab
     meta = {
         "protocol": "pbdpomdp.envs.teachers.run_protocol", "seed": int(seed),
         "trials_per_socket": int(trials_per_socket), "teachers": sorted({s.teacher for s in schedule}),
+        "blocks": list(blocks),
         "time_limit": float(time_limit), "groups": {k: list(v) for k, v in GROUPS.items()},
         "start_region": [list(c) for c in START_REGION], "source": SOURCE, "version": __version__,
         "env_options": dict(env_options or {}),
