@@ -15,6 +15,11 @@ log-likelihood −log p(x_true) of the true position (median, p95; infinite wher
 truth's cell no mass), the fraction of steps with the truth outside the 2σ highest-density region
 (hpd mass > 0.9545) and the recoveries from unexplained measurements.
 
+Times are CPU time of the process (``time.process_time_ns``): the filters are single-threaded, so on
+an idle core this is their wall time, and it stays meaningful on a machine shared with other work.
+The full run executes the filters over the searches in two worker processes (one case per process
+at a time); per-operation costs and peers are measured afterwards in the main process.
+
 Per-operation costs (an update applied to every cell / particle, a full motion step, a belief) and
 their log-log slopes against cells / particles show how cost scales; the PMF's per-step median is far
 below its full-operation cost because repeated readings are skipped and motion noise is batched.
@@ -37,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pbdpomdp.benchmarks.pmf import _stencil, _time_steps
+from pbdpomdp.benchmarks.pmf import _stencil
 from pbdpomdp.estimation import TWO_SIGMA_MASS, Grid, PointMassFilter
 from pbdpomdp.estimation.registry import make_filter
 from pbdpomdp.estimation.scripted import Move, ScriptedPath, run_script
@@ -160,11 +165,11 @@ def run_case(case: Case, world: World, paths: list[tuple[str, ScriptedPath]], *,
         step_times = np.empty(len(path.features))
         first_edge = int(np.argmax(path.features & EDGES))
         for t, (x, v, y) in enumerate(zip(path.positions, path.velocities, path.features)):
-            start = time.perf_counter()
+            start = time.process_time_ns()
             f.predict(v, path.dt)
             f.update(int(y))
             belief = f.belief()
-            step_times[t] = time.perf_counter() - start
+            step_times[t] = (time.process_time_ns() - start) * 1e-9
             if t % eval_every == 0 or t == len(path.features) - 1:
                 errors.append(float(np.linalg.norm(belief.map_position - x)))
                 if t >= first_edge:
@@ -195,8 +200,19 @@ def run_case(case: Case, world: World, paths: list[tuple[str, ScriptedPath]], *,
 
 
 # -- per-operation costs ---------------------------------------------------------------------------
+def _cpu_times(step: Callable[[int], None], n: int) -> np.ndarray:
+    """CPU times (s) of ``step(1..n)`` after a warm-up ``step(0)``."""
+    step(0)
+    times = np.empty(n)
+    for i in range(n):
+        start = time.process_time_ns()
+        step(i + 1)
+        times[i] = (time.process_time_ns() - start) * 1e-9
+    return times
+
+
 def _median_ms(step: Callable[[int], None], n: int) -> float:
-    return float(np.median(_time_steps(step, n)) * 1e3)
+    return float(np.median(_cpu_times(step, n)) * 1e3)
 
 
 def operation_costs(case: Case, world: World, repeats: int) -> dict:
@@ -288,9 +304,9 @@ def stonesoup_predict(grid: Grid, pdf: np.ndarray, variance: float, dt: float, s
     predictor = PointMassPredictor(CombinedLinearGaussianTransitionModel([RandomWalk(variance / dt)] * 3))
     times = []
     for _ in range(steps + 1):  # the first is a warm-up
-        start = time.perf_counter()
+        start = time.process_time_ns()
         state = predictor.predict(state, timestamp=state.timestamp + timedelta(seconds=dt))
-        times.append(time.perf_counter() - start)
+        times.append((time.process_time_ns() - start) * 1e-9)
     return np.array(times[1:])
 
 
@@ -310,7 +326,7 @@ def peers(world: World, label: str, resolution: float, steps: int, ours: dict, s
         prior = discrete_bayes.predict(state["pdf"], 0, kernel, mode="constant")
         state["pdf"] = discrete_bayes.update(likelihood, prior)
 
-    filterpy_ms = float(np.median(_time_steps(filterpy_step, steps)) * 1e3)
+    filterpy_ms = float(np.median(_cpu_times(filterpy_step, steps)) * 1e3)
     out = {
         "grid": label, "cells": grid.size,
         "filterpy_step_ms": filterpy_ms,
@@ -378,6 +394,11 @@ def _paths(world: World, n_paths: int, max_steps: int | None) -> list[tuple[str,
     return paths
 
 
+def _expected_cost(case: Case) -> float:
+    """Rough relative CPU cost of a case over the searches (from measured runs), for scheduling only."""
+    return case.size * {"pmf": 1.0, "pmf-active": 0.15, "particle": 12.0}[case.name]
+
+
 def _run_cases(quick: bool, all_cases: list[Case], world: World, paths, n_paths: int, max_steps: int | None,
                workers: int, progress: bool) -> list[dict]:
     bar = None
@@ -395,8 +416,8 @@ def _run_cases(quick: bool, all_cases: list[Case], world: World, paths, n_paths:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        # The costliest cases first, so that the two lanes finish together.
-        order = sorted(range(len(all_cases)), key=lambda i: -all_cases[i].size * (8 if all_cases[i].name == "pmf" else 1))
+        # The costliest cases first (longest-processing-time order), so that the lanes finish together.
+        order = sorted(range(len(all_cases)), key=lambda i: -_expected_cost(all_cases[i]))
         results = [None] * len(all_cases)
         with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
                                  initializer=_worker_init, initargs=(n_paths, max_steps)) as pool:
@@ -494,14 +515,16 @@ def save_plots(figures: dict, out_dir: Path) -> list[Path]:
         ax.legend(fontsize=7)
         ax.grid(True, which="both", alpha=0.3)
     fig.suptitle("Cost against size (log-log)")
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
     scaling = out_dir / "filters_scaling.png"
     fig.savefig(scaling, dpi=120)
 
-    fig = Figure(figsize=(11, 4.5))
+    fig = Figure(figsize=(15, 4.5))
     FigureCanvasAgg(fig)
-    axes = fig.subplots(1, 2)
+    axes = fig.subplots(1, 3)
     for ax, key, ylabel in ((axes[0], "map_error_median_m", "median MAP error (m)"),
-                            (axes[1], "nll_median", "median NLL of the truth (nats)")):
+                            (axes[1], "map_error_after_edge_median_m", "median MAP error after the first edge (m)"),
+                            (axes[2], "nll_median", "median NLL of the truth (nats)")):
         for name, marker in (("pmf", "o"), ("pmf-active", "s"), ("particle", "^")):
             rows = [r for r in results if r["filter"] == name and r[key] is not None and np.isfinite(r[key])]
             ax.semilogx([r["time_mean_ms"] for r in rows], [r[key] for r in rows], marker + "-", label=name)
@@ -512,6 +535,7 @@ def save_plots(figures: dict, out_dir: Path) -> list[Path]:
         ax.legend(fontsize=8)
         ax.grid(True, which="both", alpha=0.3)
     fig.suptitle("Accuracy against time per step")
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
     accuracy = out_dir / "filters_accuracy.png"
     fig.savefig(accuracy, dpi=120)
     return [scaling, accuracy]
@@ -544,7 +568,7 @@ def format_table(figures: dict) -> str:
             f"{100 * r['map_error_mean_m']:>6.1f} {100 * r['map_error_after_edge_median_m']:>6.1f} "
             f"{_fmt(r['nll_median'], '7.2f'):>7} {_fmt(r['nll_p95'], '7.2f'):>7} "
             f"{100 * r['zero_density_fraction']:>4.0f}% {100 * r['outside_2sigma_fraction']:>6.1f}% {r['recoveries']:>4}")
-    lines += ["step = predict + update + belief as an agent runs it; MAP 'edge' = median after the first edge "
+    lines += ["step = predict + update + belief as an agent runs it (CPU time); MAP 'edge' = median after the first edge "
               "contact; NLL 'inf' = steps where the truth's cell holds no mass (NLL infinite);",
               "'out 2s' = steps with the truth outside the 2-sigma region; rec = recoveries from unexplained "
               "measurements",
