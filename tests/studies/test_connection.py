@@ -1,0 +1,285 @@
+"""The connection study (§4.6.5): settings, one robot rollout and one teacher's trial on the robot's
+sensor, the orientation hold / π_θ2 switch, distances from the first socket contact, unstable runs
+left out, findings and their verdicts, and a tiny end-to-end run with stand-in policies."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from pbdpomdp.policy.baselines import GreedyPolicy
+from pbdpomdp.policy.base import BasePolicy
+from pbdpomdp.studies import connection as C
+from pbdpomdp.studies.runner import Runner
+from pbdpomdp.world import ContactFeature, World
+
+SHORT = C.ConnectionSettings(time_limit=2.5, teacher_time_limit=2.0, settle_time=0.5)
+
+
+class TowardSocketSide(BasePolicy):
+    """Slide along the wall toward +y (into socket A's right side from the study's start)."""
+
+    def _direction(self, b, current):
+        return np.array([-0.2, 1.0, 0.0]) / math.hypot(0.2, 1.0)
+
+
+class FixedOmega:
+    """A stand-in wrench policy: always the same angular velocity."""
+
+    def __init__(self, omega):
+        self.omega = np.asarray(omega, dtype=float)
+        self.calls = 0
+
+    def sample(self, wrench, rng):
+        self.calls += 1
+        return self.omega.copy()
+
+
+# -- settings and config -----------------------------------------------------------------------------
+def test_setup_is_right_of_the_socket_with_the_belief_spread_along_z():
+    s = C.ConnectionSettings()
+    for socket in C.SOCKETS:
+        world = World.default(socket)
+        start = s.start(world)
+        prior = s.prior(world)
+        assert prior.contains(start[None, :])[0]
+        assert 0 < start[0] < 0.01  # just in front of the wall
+        right_side = min(b.lower[1] for b in world.socket_boxes)
+        gap = right_side - (start[1] + 0.010)  # the plug's +y pin to the socket's right (−y) side
+        assert 0.02 <= gap <= 0.04
+        size = prior.upper - prior.lower
+        assert size[0] <= 0.01 and size[1] <= 0.02 and size[2] >= 0.1  # narrow in x, y; spread in z
+        assert prior.lower[2] < world.socket_position[2] - 0.04 and prior.upper[2] > world.socket_position[2] + 0.04
+        grid = s.grid(world)
+        assert np.all(grid.lower <= prior.lower) and np.all(grid.upper >= prior.upper)
+    # the same start relative to the socket for the three sockets
+    assert len({tuple(s.start(World.default(k)) - World.default(k).socket_position) for k in C.SOCKETS}) == 1
+
+
+@pytest.mark.parametrize("options, match", [
+    ({"settle_time": 30.0}, "settle_time"),
+    ({"grid_resolution": 0.007}, "whole number"),
+    ({"start_offset": (0.001, -0.075, 0.0)}, "in front of the wall"),
+    ({"prior_z": (0.05, -0.05)}, "prior_z"),
+    ({"min_speed": 0.02}, "min_speed"),
+    ({"filter_miss": 1.5}, "filter_miss"),
+    ({"physics_timestep": 0.01}, "physics_timestep"),
+    ({"path_stride": 0}, "path_stride"),
+    ({"time_limit": float("nan")}, "time_limit"),
+])
+def test_bad_settings_are_refused(options, match):
+    with pytest.raises(ValueError, match=match):
+        C.ConnectionSettings(**options)
+
+
+@pytest.mark.parametrize("options, match", [
+    ({"sockets": ("A", "D")}, "sockets"),
+    ({"sockets": ()}, "sockets"),
+    ({"policies": ("GMM", "Random")}, "policies"),
+    ({"teachers": (0,)}, "teachers"),
+    ({"teacher_trials": -1}, "teacher_trials"),
+    ({"runs": 0}, "runs"),
+    ({"connection": {"time_limit": 3}}, "connection"),
+])
+def test_bad_config_is_refused(options, match):
+    with pytest.raises(ValueError, match=match):
+        C.Config(**options)
+
+
+def test_config_defaults_quick_scaled_and_json():
+    config = C.Config()
+    assert config.runs == 25 and config.sockets == ("A", "B", "C")
+    assert config.policies == ("GMM", "Q-EM", "Greedy", "Spiral")
+    quick = C.Config.quick()
+    assert quick.runs == 1 and quick.connection.time_limit < config.connection.time_limit
+    scaled = config.scaled(0.2)
+    assert scaled.runs == 5 and scaled.teacher_trials == 1 and scaled.sockets == config.sockets
+    assert C.Config(teacher_trials=0).scaled(3).teacher_trials == 0
+    with pytest.raises(ValueError, match="factor"):
+        config.scaled(0)
+    data = json.loads(json.dumps(config.to_json()))
+    assert data["connection"]["start_offset"] == list(config.connection.start_offset)
+
+
+def test_the_cli_knows_the_study():
+    from pbdpomdp.cli.study import STUDIES, make_config
+
+    assert STUDIES["connection"] == "pbdpomdp.studies.connection"
+    config = make_config(C, quick=False, runs=0.4)
+    assert config.runs == 10
+
+
+# -- distance, orientation, insertion ------------------------------------------------------------------
+class _Env:
+    failed = False
+    failure_reason = None
+
+
+def _obs(position, edge=False, t=0.0, connected=False):
+    return {"true_position": np.asarray(position, dtype=float), "socket_edge": edge, "time": t,
+            "connected": connected}
+
+
+def test_distance_counts_from_the_first_socket_contact_until_the_end():
+    track = C._Track(_obs([0.0, 0.0, 0.0]), stride=2)
+    track.update(_obs([0.0, 0.03, 0.0], t=0.01))  # before the edge: not counted
+    track.update(_obs([0.0, 0.04, 0.0], edge=True, t=0.02))
+    track.update(_obs([0.0, 0.04, 0.01], edge=False, t=0.03))  # contact lost again: still counted
+    track.update(_obs([0.0, 0.05, 0.01], edge=True, t=0.04, connected=True))
+    out = track.result(_Env(), _obs([0.0, 0.05, 0.01], True, 0.04, True))
+    assert out["distance"] == pytest.approx(0.02)
+    assert out["connected"] and out["edge"] and out["edge_time"] == pytest.approx(0.02)
+    assert out["path"][0] == [0.0, 0.0, 0.0] and out["path"][-1] == [0.0, 0.05, 0.01]
+    never = C._Track(_obs([0.0, 0.0, 0.0]), stride=1)
+    never.update(_obs([0.0, 0.01, 0.0], t=0.01))
+    result = never.result(_Env(), _obs([0.0, 0.01, 0.0], False, 0.01))
+    assert math.isnan(result["distance"]) and not result["edge"] and not result["connected"]
+
+
+def test_orientation_is_held_during_the_search_and_sampled_from_pi_theta2_during_insertion():
+    wrench_policy = FixedOmega([0.2, 0.0, 0.0])
+    hold = C._OrientationHold(2.0, wrench_policy, np.random.default_rng(0))
+    np.testing.assert_allclose(hold.omega(False, np.zeros(6)), 0.0)  # at the reference: nothing to do
+    for _ in range(50):
+        np.testing.assert_allclose(hold.omega(True, np.zeros(6)), [0.2, 0.0, 0.0])
+    assert wrench_policy.calls == 50 and hold.insertion_steps == 50
+    tilt = hold.reference.as_rotvec()
+    assert tilt[0] == pytest.approx(0.1, rel=1e-6)
+    back = hold.omega(False, np.zeros(6))  # the search again: turn back toward R_r = I
+    assert back[0] < 0 and abs(back[0]) == pytest.approx(0.2, rel=1e-6)
+    for _ in range(400):
+        hold.omega(False, np.zeros(6))
+    assert np.linalg.norm(hold.reference.as_rotvec()) < 1e-3
+    huge = C._OrientationHold(1.0, FixedOmega([50.0, 0.0, 0.0]), np.random.default_rng(0))
+    assert huge.omega(True, np.zeros(6))[0] == 1.0  # bounded like the environment's command
+    none = C._OrientationHold(1.0, None, np.random.default_rng(0))
+    np.testing.assert_allclose(none.omega(True, np.zeros(6)), 0.0)  # no π_θ2: orientation held
+
+
+def test_insertion_starts_on_the_face_near_the_believed_holes_in_contact():
+    s = C.ConnectionSettings()
+    world = World.default("C")
+    face = world.socket_face_x
+    surface = int(ContactFeature.SURFACE)
+    assert C._inserting(s, world, np.array([face, 0.005, -0.004, -12.0]), surface)
+    assert not C._inserting(s, world, np.array([face, 0.005, -0.004, -12.0]), 0)  # not pressing
+    assert not C._inserting(s, world, np.array([face, 0.03, 0.0, -12.0]), surface)  # far from the holes
+    assert not C._inserting(s, world, np.array([0.0, 0.0, 0.0, -12.0]), surface)  # on the wall, not the face
+    assert C._inserting(s, world, np.array([face, 0.0, 0.0, -5.0]), surface | int(ContactFeature.EDGE_POS_Y))
+
+
+# -- rollouts on the robot ------------------------------------------------------------------------------
+def test_robot_rollout_is_seeded_and_measures_from_the_socket_edge():
+    settings = C.ConnectionSettings(time_limit=5.5, settle_time=0.5, path_stride=5)
+    params = {"socket": "A", "settings": settings, "policy": TowardSocketSide(), "wrench_policy": None}
+    out = C.robot_rollout(params, np.random.default_rng(3))
+    json.dumps(out)
+    assert not out["failed"] and not out["connected"]
+    assert out["edge"] and 0.5 < out["edge_time"] < 5.5
+    path = np.array(out["path"])
+    np.testing.assert_allclose(path[0], settings.start(World.default("A")), atol=1e-3)
+    total = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+    assert 0.0 <= out["distance"] < total  # the approach before the edge is not counted
+    assert out["edge_position"][1] < -0.045  # met the socket's right side
+    again = C.robot_rollout(params, np.random.default_rng(3))
+    assert again["distance"] == out["distance"] and again["path"] == out["path"]
+
+
+def test_teacher_trial_on_the_robots_sensor_records_contact_samples():
+    out = C.teacher_rollout({"teacher": 6, "trial": 0, "socket": "A", "settings": SHORT, "record": True},
+                            np.random.default_rng(1))
+    json.dumps(out)
+    assert out["teacher"] == 6 and out["group"] == "B" and out["trial"] == 1 and not out["failed"]
+    rows = np.array(out["samples"]).reshape(-1, 14)
+    assert np.all(np.linalg.norm(rows[:, 7:10], axis=1) >= 1.0)  # only samples in contact
+    assert np.all(np.diff(rows[:, 0]) > 0)
+
+
+def test_pi_theta2_is_learned_from_contact_samples_and_skipped_without_them():
+    rng = np.random.default_rng(0)
+    n = 400
+    wrench = np.column_stack([rng.normal(3.0, 0.3, n), rng.normal(0, 1, n), rng.normal(0, 1, n),
+                              rng.normal(0, 0.01, (n, 3))])
+    omega = np.column_stack([0.05 * wrench[:, 1], -0.05 * wrench[:, 2], rng.normal(0, 0.01, n)])
+    rows = np.column_stack([0.01 * np.arange(n), np.zeros((n, 3)), omega, wrench, np.ones(n)])
+    record = {"teacher": 1, "group": "A", "trial": 1, "connected": False, "samples": rows.tolist()}
+    settings = C.ConnectionSettings(wrench_components=2)
+    policy = C.learn_pi_theta2([record], settings, seed=0)
+    assert policy.metadata["n_samples"] == n
+    expected = policy.expected(np.array([3.0, 2.0, -2.0, 0, 0, 0]))
+    assert expected[0] == pytest.approx(0.1, abs=0.03) and expected[1] == pytest.approx(0.1, abs=0.03)
+    assert C.learn_pi_theta2([{**record, "samples": rows[:5].tolist()}], settings, seed=0) is None
+
+
+# -- grouping, table, findings ----------------------------------------------------------------------------
+def _records(distances, connected=True, **extra):
+    return [{"distance": float(d), "connected": connected, "success": connected, "failed": False, **extra}
+            for d in distances]
+
+
+def test_unstable_runs_are_left_out_and_counted():
+    ok = _records([0.1])[0]
+    results = {("connection", "A", "Greedy", "0000"): ok,
+               ("connection", "A", "Greedy", "0001"): {**ok, "failed": True, "failure": "runaway"},
+               ("connection", "A", "GMM", "0000"): {**ok, "connected": False, "distance": 0.5}}
+    grouped, unstable = C._group(results, ["GMM", "Greedy"])
+    assert len(grouped["A"]["Greedy"]) == 1 and unstable["A"] == {"GMM": 0, "Greedy": 1}
+    res = C.ConnectionResults("connection", "t", C.Config(runs=2), grouped, [], extra={"unstable": unstable})
+    rows = {r["policy"]: r for r in res.table()}
+    assert rows["Greedy"]["n"] == 1 and rows["Greedy"]["unstable"] == 1 and rows["Greedy"]["success"] == 1.0
+    assert rows["GMM"]["connected"] == 0 and math.isnan(rows["GMM"]["median"])  # no distance without connection
+    assert "Unstable simulations, left out: 1" in res.summary_markdown()
+
+
+def test_findings_verdicts():
+    rng = np.random.default_rng(0)
+    small, large = rng.uniform(0.05, 0.10, 25), rng.uniform(0.30, 0.40, 25)
+    grouped = {
+        "A": {"Human": _records(large + 0.5), "GMM": _records(large), "Q-EM": _records(small),
+              "Greedy": _records(rng.uniform(0.0, 0.2, 25)), "Spiral": _records(large)},
+        "B": {"GMM": _records(large), "Q-EM": _records(large), "Greedy": _records(small), "Spiral": _records(large)},
+        "C": {"GMM": _records(large), "Q-EM": _records(small), "Greedy": _records(small + 0.1),
+              "Human": _records(small, connected=False)},
+    }
+    found = {f.claim: f for f in C.findings(grouped)}
+    assert found["Socket A: Greedy travels less than GMM"].verdict == "reproduced"
+    assert found["Socket A: Q-EM travels less than GMM"].verdict == "reproduced"
+    assert found["Socket A: Q-EM's distances vary less than Greedy's"].verdict == "reproduced"
+    assert found["Socket B: Greedy travels the least"].verdict == "reproduced"
+    assert found["Socket C: GMM travels less than Greedy"].verdict == "not reproduced"
+    assert found["Socket C: Q-EM travels less than Greedy"].verdict == "reproduced"
+    assert found["Socket A: every policy travels less than the (simulated) humans"].verdict == "reproduced"
+    humans_c = found["Socket C: every policy travels less than the (simulated) humans"]
+    assert humans_c.verdict == "not tested" and "Human 0" in humans_c.detail  # no human connected
+    grouped["B"]["Greedy"] = _records(large + 0.1)
+    assert {f.claim: f for f in C.findings(grouped)}["Socket B: Greedy travels the least"].verdict == "not reproduced"
+
+
+# -- the whole study, tiny ----------------------------------------------------------------------------------
+def test_tiny_study_end_to_end(tmp_path):
+    config = C.Config(runs=1, sockets=("A", "C"), policies=("GMM", "Greedy"), teachers=(1,), teacher_trials=1,
+                      connection=SHORT)
+    progress = []
+    runner = Runner(store=tmp_path / "rollouts", progress=lambda done, total: progress.append((done, total)))
+    wrench = FixedOmega([0.0, 0.0, 0.01])
+    results = C.run(config, runner=runner, learned={"GMM": GreedyPolicy(), "wrench": wrench})
+    assert set(results.grouped) == {"A", "C"}
+    assert list(results.grouped["A"]) == ["Human", "GMM", "Greedy"]
+    rows = results.table()
+    assert len(rows) == 6 and all(r["n"] == 1 for r in rows)
+    assert progress[-1] == (4 + 2, 4 + 2) or progress[-1][0] == progress[-1][1]
+    assert all(total == 6 for _, total in progress)
+    files = results.save(tmp_path / "out")
+    names = {p.name for p in files}
+    assert {"results.json", "report.md", "connection_paths_A.png"} <= names
+    data = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert data["study"] == "connection" and "unstable" in data and "timings_s" in data
+    assert "samples" not in json.dumps(data["rollouts"])
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "Socket A: Greedy travels less than GMM" in report
+    with pytest.raises(ValueError, match="Q-EM"):
+        C.run(C.Config(policies=("Q-EM",), teacher_trials=0), learned={"GMM": GreedyPolicy()})
+    with pytest.raises(ValueError, match="connection Config"):
+        C.run(object())
