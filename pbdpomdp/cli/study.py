@@ -21,6 +21,7 @@ STUDIES = {
     "exp3": "pbdpomdp.studies.exp3",
     "data": "pbdpomdp.studies.data",
     "generalisation": "pbdpomdp.studies.generalisation",
+    "connection": "pbdpomdp.studies.connection",
 }
 
 
