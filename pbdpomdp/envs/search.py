@@ -377,11 +377,11 @@ class SearchEnv(dm_env.Environment):
         return row
 
     def _observation(self, feature: int, socket_edge: bool, connected: bool) -> dict[str, Any]:
-        out = self._out
+        out = self._out.copy()  # one copy, split into disjoint views: nothing aliases the env's state
         return {
-            "velocity": out[6:9].copy(),
-            "angular_velocity": out[9:12].copy(),
-            "wrench": out[0:6].copy(),
+            "velocity": out[6:9],
+            "angular_velocity": out[9:12],
+            "wrench": out[0:6],
             "feature": int(feature),
             "true_position": self._state[0:3].copy(),
             "socket_edge": bool(socket_edge),

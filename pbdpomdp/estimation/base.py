@@ -53,9 +53,34 @@ class Belief:
         object.__setattr__(self, "covariance", _frozen_copy(self.covariance, (3, 3), "covariance"))
         object.__setattr__(self, "entropy", float(self.entropy))
 
+    @classmethod
+    def _trusted(cls, map_position: np.ndarray, entropy: float, mean: np.ndarray, covariance: np.ndarray) -> "Belief":
+        """A Belief of fresh float64 arrays of shapes (3,), (3,), (3, 3) that no one else holds.
+
+        No copies and no checks (the filters' per-step path): the arrays are made read-only in place,
+        so the snapshot is as immutable as one built by the constructor.
+        """
+        self = object.__new__(cls)
+        map_position.setflags(write=False)
+        mean.setflags(write=False)
+        covariance.setflags(write=False)
+        self.__dict__.update(map_position=map_position, entropy=float(entropy), mean=mean, covariance=covariance)
+        return self
+
+    def _spectrum(self) -> tuple[float, float, float]:
+        """Eigenvalues of the covariance (ascending, m²), computed once per snapshot."""
+        spectrum = self.__dict__.get("_eigenvalues")
+        if spectrum is None:
+            spectrum = tuple(np.linalg.eigvalsh(self.covariance).tolist())
+            object.__setattr__(self, "_eigenvalues", spectrum)
+        return spectrum
+
     def as_vector(self) -> np.ndarray:
         """The belief vector b = [x̂^MAP (3), H] of shape (4,) (a fresh array)."""
-        return np.append(self.map_position, self.entropy)
+        out = np.empty(4)
+        out[:3] = self.map_position
+        out[3] = self.entropy
+        return out
 
     def mahalanobis(self, position: np.ndarray) -> float:
         """Mahalanobis distance of ``position`` (3,) from the mean under the covariance."""

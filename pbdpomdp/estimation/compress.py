@@ -15,6 +15,7 @@ The same compression serves particle filters through :func:`histogram` (particle
 """
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import numpy as np
@@ -35,12 +36,27 @@ def full_bbox(grid: Grid) -> np.ndarray:
     return np.array([0, grid.shape[0], 0, grid.shape[1], 0, grid.shape[2]], dtype=np.int64)
 
 
+#: 3 ln(2 pi e): H = (this + ln det Σ) / 2 for a 3-D Gaussian.
+_LOG_2PIE_3 = float(3.0 * np.log(2.0 * np.pi * np.e))
+_EYE3 = np.eye(3)
+_EYE3.setflags(write=False)
+
+
 def gaussian_entropy(covariance: np.ndarray) -> float:
     """Entropy (nats) of a 3-D Gaussian with ``covariance`` (3, 3)."""
     sign, logdet = np.linalg.slogdet(np.asarray(covariance, dtype=float))
     if sign <= 0:
         raise ValueError("covariance must be positive definite")
-    return 0.5 * (3.0 * np.log(2.0 * np.pi * np.e) + logdet)
+    return 0.5 * (_LOG_2PIE_3 + logdet)
+
+
+def _widened_entropy(spectrum: tuple[float, float, float], extra_variance: float) -> float:
+    """Entropy of the Gaussian with covariance Σ + v I from the eigenvalues of Σ: ½(3 ln 2πe + Σ ln(λ_i + v))."""
+    first, second, third = spectrum
+    a, b, c = first + extra_variance, second + extra_variance, third + extra_variance
+    if not (a > 0.0 and b > 0.0 and c > 0.0):
+        raise ValueError("covariance must be positive definite")
+    return 0.5 * (_LOG_2PIE_3 + (math.log(a) + math.log(b) + math.log(c)))
 
 
 def compress(
@@ -70,34 +86,49 @@ def compress(
     if entropy not in ENTROPY_KINDS:
         raise ValueError(f"entropy must be one of {ENTROPY_KINDS}, got {entropy!r}")
     bbox = full_bbox(grid) if bbox is None else np.asarray(bbox, dtype=np.int64)
-    offset = np.zeros(3) if offset is None else np.asarray(offset, dtype=float)
+    if offset is not None:
+        offset = np.asarray(offset, dtype=float)
+        if offset.shape != (3,):
+            raise ValueError(f"offset must have shape (3,), got {offset.shape}")
     total, mean, cov, plogp, _ = K.moments(pdf, bbox, grid.lower, grid.resolution, entropy == "exact")
-    if not (np.isfinite(total) and total > 0):
+    if not (math.isfinite(total) and total > 0):
         raise ValueError("pdf has no mass to compress")
-    cov = cov + (grid.resolution**2 / 12.0 + float(extra_variance)) * np.eye(3)
+    cov = cov + (grid.resolution**2 / 12.0 + float(extra_variance)) * _EYE3
+    spectrum = None
     if entropy == "gaussian":
-        h = gaussian_entropy(cov)
+        # From the eigenvalues, kept with the belief: displaced() widens it without a new decomposition.
+        spectrum = tuple(np.linalg.eigvalsh(cov).tolist())
+        h = _widened_entropy(spectrum, 0.0)
     else:
         # −Σ (p/T) ln(p/T) = −(Σ p ln p)/T + ln T, plus ln V for the density of a cell.
         h = -plogp / total + np.log(total) + np.log(grid.cell_volume)
     index = K.map_index(pdf, bbox, MAP_RTOL)
-    return Belief(
-        map_position=grid.position_of(index) + offset,
-        entropy=h,
-        mean=mean + offset,
-        covariance=cov,
-    )
+    map_position = grid.position_of(index)
+    mean = np.array(mean, dtype=np.float64)
+    if offset is not None:
+        map_position = map_position + offset
+        mean = mean + offset
+    belief = Belief._trusted(map_position, h, mean, np.ascontiguousarray(cov, dtype=np.float64))
+    if spectrum is not None:
+        object.__setattr__(belief, "_eigenvalues", spectrum)
+    return belief
 
 
 def displaced(belief: Belief, offset: np.ndarray, extra_variance: float, entropy: str) -> Belief:
     """``belief`` of a pdf moved by ``offset`` (3,) m and widened by ``extra_variance`` m² per axis.
 
     The exact grid entropy is left as it is (it does not see pending noise); the Gaussian one is
-    recomputed from the widened covariance.
+    recomputed from the widened covariance, through the eigenvalues λ_i of ``belief.covariance``
+    (computed once per belief): det(Σ + v I) = Π (λ_i + v).
     """
-    covariance = belief.covariance + float(extra_variance) * np.eye(3)
-    h = gaussian_entropy(covariance) if entropy == "gaussian" else belief.entropy
-    return Belief(belief.map_position + offset, h, belief.mean + offset, covariance)
+    extra_variance = float(extra_variance)
+    covariance = belief.covariance + extra_variance * _EYE3
+    h = _widened_entropy(belief._spectrum(), extra_variance) if entropy == "gaussian" else belief.entropy
+    if type(offset) is not np.ndarray or offset.dtype != np.float64:
+        offset = np.asarray(offset, dtype=float)
+    if offset.shape != (3,):
+        raise ValueError(f"offset must have shape (3,), got {offset.shape}")
+    return Belief._trusted(belief.map_position + offset, h, belief.mean + offset, covariance)
 
 
 def hpd_mass(pdf: np.ndarray, grid: Grid, position: np.ndarray, *, bbox: np.ndarray | None = None,

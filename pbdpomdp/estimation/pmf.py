@@ -29,6 +29,7 @@ the whole density. Recursion, per measured velocity ẋ_t and feature ỹ_t:
 from __future__ import annotations
 
 import logging
+import math
 from typing import Literal
 
 import numpy as np
@@ -169,11 +170,39 @@ class PointMassFilter:
         velocity = check_velocity(velocity)
         dt = check_dt(dt)
         self._require_reset()
-        displacement = velocity * dt
+        self._predict_unchecked(velocity, dt)
+
+    def _predict_unchecked(self, velocity: np.ndarray, dt: float) -> None:
+        """:meth:`predict` for a validated finite float (3,) ``velocity`` and ``dt`` >= 0 after a reset.
+
+        The per-step path of :class:`~pbdpomdp.policy.control.SearchAgent`: 3-vector arithmetic in
+        floats; the whole-cell shifts and the noise passes run only when they are due.
+        """
+        vx, vy, vz = velocity.tolist()
+        dx, dy, dz = vx * dt, vy * dt, vz * dt
         res = self.grid.resolution
-        self._offset += displacement / res
-        self._travel += float(np.linalg.norm(displacement))
-        self._pending += self.motion.variance(displacement) / res**2
+        offset = self._offset
+        ox, oy, oz = offset.tolist()
+        ox += dx / res
+        oy += dy / res
+        oz += dz / res
+        offset[0], offset[1], offset[2] = ox, oy, oz
+        step = math.sqrt(dx * dx + dy * dy + dz * dz)
+        self._travel += step
+        motion = self.motion
+        if type(motion) is MotionModel:
+            variance = motion.noise_per_metre * step
+        else:
+            variance = motion.variance(np.array([dx, dy, dz]))
+        self._pending += variance / res**2
+        if not (-0.5 <= ox < 0.5 and -0.5 <= oy < 0.5 and -0.5 <= oz < 0.5):
+            self._carry()
+        if self._pending > 0 and self._pending >= self.noise_batch:
+            self._diffuse(self._pending)
+            self._pending = 0.0
+
+    def _carry(self) -> None:
+        """Move the masses by whole cells while the sub-cell offset is outside [−½, ½) on an axis."""
         for axis in range(3):
             for sign in (+1, -1):
                 while (self._offset[axis] >= 0.5) if sign > 0 else (self._offset[axis] < -0.5):
@@ -184,14 +213,15 @@ class PointMassFilter:
                         self._offset[axis] = sign * _PRESSED_OFFSET
                         break
                     self._offset[axis] -= sign
-        if self._pending > 0 and self._pending >= self.noise_batch:
-            self._diffuse(self._pending)
-            self._pending = 0.0
 
     def update(self, feature: int) -> float:
         """Measurement update with feature code ``feature``; returns log p(ỹ_t | ỹ_{0:t−1}, ẋ_{0:t})."""
         feature = check_feature(feature)
         self._require_reset()
+        return self._update_unchecked(feature)
+
+    def _update_unchecked(self, feature: int) -> float:
+        """:meth:`update` for a validated int code 0..31 after a reset (SearchAgent's per-step path)."""
         if feature == self._last_feature and self._travel < self.measurement_length:
             # The same reading from (almost) the same place is the same information: skip it.
             self.log_evidence_ = 0.0

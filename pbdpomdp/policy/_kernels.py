@@ -20,6 +20,15 @@ The data are split into a number of row blocks that depends on ``N`` only (never
 count), and the blocks' partial sums are added in block order, so results are reproducible on any
 machine. Points with zero weight are skipped, so they contribute exactly nothing.
 
+**Single-query GMR direction** (Eq. 4.5.1-4.5.3, the per-step path of the GMM policy). For one
+belief ``b`` the kernel evaluates the input marginal's log joint ``l_k`` as above, the conditional
+weights ``w_k = exp(l_k - max_j l_j) / sum_j exp(l_j - max_j l_j)`` and means ``mu_k = m_o,k + G_k (b - m_i,k)`` (``G_k =
+Sigma_oi,k Sigma_ii,k^-1``), then the alignment weights ``alpha_k = w_k exp(-arccos(<c, mu_k /
+||mu_k||>))`` for the followed direction ``c`` (a zero mean counts as perpendicular) and the
+direction-favouring expectation ``sum_k (alpha_k / sum_j alpha_j) mu_k``, normalised (twice: the
+policy's own normalisation and the Policy protocol's). A status code tells the caller when it must
+draw a new mode (no current direction, or its support below the threshold) or fall back.
+
 Kernels are pure functions over contiguous float64 arrays; no objects, no RNG.
 """
 from __future__ import annotations
@@ -31,6 +40,14 @@ __all__ = [
     "block_count",
     "em_accumulate",
     "em_accumulate_numpy",
+    "favoured_direction",
+    "favoured_direction_numpy",
+    "favoured_sum",
+    "favoured_sum_numpy",
+    "gmr_conditional",
+    "gmr_conditional_numpy",
+    "gmr_direction",
+    "gmr_direction_numpy",
     "weighted_log_prob",
     "weighted_log_prob_numpy",
 ]
@@ -276,3 +293,203 @@ def weighted_log_prob_numpy(
 ) -> np.ndarray:
     """NumPy twin of :func:`weighted_log_prob`."""
     return _log_joint_numpy(X, means, prec_chol, log_const)[1]
+
+
+# ---------------------------------------------------------------- single-query GMR direction
+#: Status codes of :func:`gmr_direction` and :func:`favoured_direction`.
+DIRECTION_DONE, DIRECTION_NEW_MODE, DIRECTION_NO_SUPPORT, DIRECTION_CANCELLED = 0, 1, 2, 3
+
+
+@numba.njit(cache=True, nogil=True)
+def favoured_sum(weights, means, current, alpha, out):
+    """Alignment weights and direction-favouring expectation (Eq. 4.5.2-4.5.3).
+
+    Parameters
+    ----------
+    weights : (K,) float64
+        Conditional weights w_k.
+    means : (K, d) float64
+        Conditional means mu_k.
+    current : (d,) float64
+        The followed (unit) direction c.
+    alpha : (K,) float64, output
+        ``w_k exp(-arccos(clip(<c, mu_k / ||mu_k||>, -1, 1)))`` (a zero mean counts as perpendicular).
+    out : (d,) float64, output
+        ``sum_k (alpha_k / sum_j alpha_j) mu_k`` (zeros when the sum is not positive).
+
+    Returns
+    -------
+    float
+        ``sum_k alpha_k``, the followed mode's support.
+    """
+    n_components, n_out = means.shape
+    total = 0.0
+    for k in range(n_components):
+        norm = 0.0
+        for o in range(n_out):
+            norm += means[k, o] * means[k, o]
+        norm = np.sqrt(norm)
+        cosine = 0.0
+        if norm > 1e-12:
+            for o in range(n_out):
+                cosine += (means[k, o] / norm) * current[o]
+        cosine = min(max(cosine, -1.0), 1.0)
+        alpha[k] = weights[k] * np.exp(-np.arccos(cosine))
+        total += alpha[k]
+    for o in range(n_out):
+        out[o] = 0.0
+    if total > 0.0:
+        for k in range(n_components):
+            share = alpha[k] / total
+            for o in range(n_out):
+                out[o] += share * means[k, o]
+    return total
+
+
+@numba.njit(cache=True, nogil=True)
+def _normalise_twice(out):
+    """``out / ||out||`` in place, then once more (as the policy's final normalisation); False if ~0."""
+    norm = 0.0
+    for o in range(out.size):
+        norm += out[o] * out[o]
+    norm = np.sqrt(norm)
+    if not norm > 1e-12:
+        return False
+    for _ in range(2):
+        for o in range(out.size):
+            out[o] /= norm
+        norm = 0.0
+        for o in range(out.size):
+            norm += out[o] * out[o]
+        norm = np.sqrt(norm)
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def favoured_direction(weights, means, current, threshold, alpha, out):
+    """:func:`favoured_sum`, then the unit direction in ``out`` if the support reaches ``threshold``.
+
+    Returns a status: ``DIRECTION_DONE`` (``out`` is the unit direction), ``DIRECTION_NEW_MODE`` (the
+    support is below ``threshold``), ``DIRECTION_NO_SUPPORT`` (the support is not positive) or
+    ``DIRECTION_CANCELLED`` (the expectation is ~0).
+    """
+    total = favoured_sum(weights, means, current, alpha, out)
+    if total < threshold:
+        return 1
+    if not total > 0.0:
+        return 2
+    return 0 if _normalise_twice(out) else 3
+
+
+@numba.njit(cache=True, nogil=True)
+def gmr_conditional(b, mean_in, prec_chol_in, log_const, mean_out, gain, weights, means):
+    """GMR conditional pi(x_o | x_i = b) at one input point (Eq. 4.5.1), into ``weights`` and ``means``.
+
+    Parameters
+    ----------
+    b : (di,) float64
+        The input point (the belief).
+    mean_in : (K, di) float64
+        Input means m_i,k.
+    prec_chol_in : (K, di, di) float64
+        Upper-triangular Cholesky factors of the input marginals' precisions.
+    log_const : (K,) float64
+        ``log w_k + sum(log diag P_k) - di/2 log(2 pi)`` of the input marginals.
+    mean_out : (K, do) float64
+        Output means m_o,k.
+    gain : (K, do, di) float64
+        ``Sigma_oi,k Sigma_ii,k^-1``.
+    weights : (K,) float64, output
+        Conditional weights w_k(b) (summing to 1).
+    means : (K, do) float64, output
+        Conditional means mu_k(b).
+    """
+    n_components, n_in = mean_in.shape
+    n_out = mean_out.shape[1]
+    diff = np.empty(n_in)
+    top = -np.inf
+    for k in range(n_components):
+        for i in range(n_in):
+            diff[i] = b[i] - mean_in[k, i]
+        q = 0.0
+        for j in range(n_in):
+            y = 0.0
+            for i in range(j + 1):
+                y += diff[i] * prec_chol_in[k, i, j]
+            q += y * y
+        log_joint = log_const[k] - 0.5 * q
+        weights[k] = log_joint
+        if log_joint > top:
+            top = log_joint
+        for o in range(n_out):
+            shift = 0.0
+            for i in range(n_in):
+                shift += gain[k, o, i] * diff[i]
+            means[k, o] = mean_out[k, o] + shift
+    total = 0.0
+    for k in range(n_components):
+        weights[k] = np.exp(weights[k] - top)
+        total += weights[k]
+    for k in range(n_components):
+        weights[k] /= total
+
+
+@numba.njit(cache=True, nogil=True)
+def gmr_direction(b, current, threshold, mean_in, prec_chol_in, log_const, mean_out, gain, weights, means,
+                  alpha, out):
+    """The GMM policy's direction at one belief: :func:`gmr_conditional`, then :func:`favoured_direction`
+    for ``current / ||current||``; ``DIRECTION_NEW_MODE`` also when ``current`` is zero (no mode yet).
+    """
+    gmr_conditional(b, mean_in, prec_chol_in, log_const, mean_out, gain, weights, means)
+    norm = 0.0
+    for o in range(current.size):
+        norm += current[o] * current[o]
+    if norm == 0.0:
+        return 1
+    norm = np.sqrt(norm)
+    unit = np.empty(current.size)
+    for o in range(current.size):
+        unit[o] = current[o] / norm
+    return favoured_direction(weights, means, unit, threshold, alpha, out)
+
+
+def favoured_sum_numpy(weights, means, current, alpha, out) -> float:
+    """NumPy twin of :func:`favoured_sum` (same arguments, same outputs)."""
+    norms = np.linalg.norm(means, axis=1, keepdims=True)
+    units = np.divide(means, norms, out=np.zeros_like(means), where=norms > 1e-12)
+    alpha[:] = weights * np.exp(-np.arccos(np.clip(units @ current, -1.0, 1.0)))
+    total = float(alpha.sum())
+    out[:] = (alpha / total) @ means if total > 0.0 else 0.0
+    return total
+
+
+def favoured_direction_numpy(weights, means, current, threshold, alpha, out) -> int:
+    """NumPy twin of :func:`favoured_direction`."""
+    total = favoured_sum_numpy(weights, means, current, alpha, out)
+    if total < threshold:
+        return DIRECTION_NEW_MODE
+    if not total > 0.0:
+        return DIRECTION_NO_SUPPORT
+    if not np.linalg.norm(out) > 1e-12:
+        return DIRECTION_CANCELLED
+    out /= np.linalg.norm(out)
+    out /= np.linalg.norm(out)
+    return DIRECTION_DONE
+
+
+def gmr_conditional_numpy(b, mean_in, prec_chol_in, log_const, mean_out, gain, weights, means) -> None:
+    """NumPy twin of :func:`gmr_conditional`."""
+    diff, log_joint = _log_joint_numpy(b[None, :], mean_in, prec_chol_in, log_const)
+    log_joint = log_joint[0]
+    weights[:] = np.exp(log_joint - _logsumexp_rows(log_joint[None, :])[0])
+    means[:] = mean_out + np.einsum("koi,ki->ko", gain, diff[0])
+
+
+def gmr_direction_numpy(b, current, threshold, mean_in, prec_chol_in, log_const, mean_out, gain, weights, means,
+                        alpha, out) -> int:
+    """NumPy twin of :func:`gmr_direction`."""
+    gmr_conditional_numpy(b, mean_in, prec_chol_in, log_const, mean_out, gain, weights, means)
+    norm = np.linalg.norm(current)
+    if norm == 0.0:
+        return DIRECTION_NEW_MODE
+    return favoured_direction_numpy(weights, means, current / norm, threshold, alpha, out)

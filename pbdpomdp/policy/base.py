@@ -10,6 +10,7 @@ direction currently followed to a unit search direction (ARCHITECTURE.md, "Contr
 """
 from __future__ import annotations
 
+import math
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -51,7 +52,7 @@ def check_current(current: object, name: str = "current") -> np.ndarray | None:
         raise ValueError(f"{name} must be a (3,) unit vector (or zeros), got shape {out.shape}")
     if not np.all(np.isfinite(out)):
         raise ValueError(f"{name} contains NaN or inf")
-    norm = float(np.linalg.norm(out))
+    norm = math.sqrt(out.dot(out))
     if norm == 0.0:
         return None
     if abs(norm - 1.0) > UNIT_TOLERANCE:
@@ -61,8 +62,14 @@ def check_current(current: object, name: str = "current") -> np.ndarray | None:
 
 def unit(vector: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     """``vector / ‖vector‖``, or ``fallback`` (already unit) when the norm is ~0."""
-    norm = float(np.linalg.norm(vector))
+    vector = np.asarray(vector, dtype=np.float64)
+    norm = math.sqrt(vector.dot(vector)) if vector.ndim == 1 else float(np.linalg.norm(vector))
     return vector / norm if norm > 1e-12 else np.array(fallback, dtype=np.float64)
+
+
+def _normalised(vector: np.ndarray) -> np.ndarray:
+    """``vector / ‖vector‖`` for a float (3,) array (no ~0 guard: a zero vector gives NaN, as it did)."""
+    return vector / math.sqrt(vector.dot(vector))
 
 
 class BasePolicy:
@@ -90,8 +97,18 @@ class BasePolicy:
 
     def direction(self, b: np.ndarray, current: np.ndarray) -> np.ndarray:
         """Unit search direction (3,) for the socket-frame belief ``b`` (4,)."""
-        out = np.asarray(self._direction(check_belief(b), check_current(current)), dtype=np.float64)
-        return out / np.linalg.norm(out)
+        return _normalised(np.asarray(self._direction(check_belief(b), check_current(current)), dtype=np.float64))
+
+    def _direction_unchecked(self, b: np.ndarray, current: np.ndarray) -> np.ndarray:
+        """:meth:`direction` without validation, for :class:`~pbdpomdp.policy.control.SearchAgent`.
+
+        ``b`` is a finite float (4,) array (copied before the subclass sees it) and ``current`` the
+        policy's previous output (a float (3,) unit array) or zeros; the result is the same as
+        :meth:`direction`'s.
+        """
+        norm = math.sqrt(current.dot(current))
+        return _normalised(np.asarray(self._direction(b.copy(), current / norm if norm != 0.0 else None),
+                                      dtype=np.float64))
 
     def _direction(self, b: np.ndarray, current: np.ndarray | None) -> np.ndarray:
         raise NotImplementedError

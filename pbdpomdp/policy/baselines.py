@@ -48,8 +48,17 @@ def _positive(value: Any, name: str) -> float:
     return float(value)
 
 
+def _unit3(x: float, y: float, z: float, fallback: np.ndarray = _MINUS_X) -> np.ndarray:
+    """(x, y, z) / its norm as a fresh (3,) array, or a copy of ``fallback`` when the norm is ~0."""
+    norm = math.sqrt(x * x + y * y + z * z)
+    if norm > 1e-12:
+        return np.array([x / norm, y / norm, z / norm])
+    return np.array(fallback, dtype=np.float64)
+
+
 def _greedy(b: np.ndarray) -> np.ndarray:
-    return unit(-b[:3], fallback=_MINUS_X)
+    x, y, z, _ = b.tolist()
+    return _unit3(-x, -y, -z)
 
 
 class GreedyPolicy(BasePolicy):
@@ -88,25 +97,27 @@ class SpiralPolicy(BasePolicy):
         self.phase_ = "approach"
 
     def _direction(self, b: np.ndarray, current: np.ndarray | None) -> np.ndarray:
-        on_wall = b[0] <= self.wall_tolerance
-        lateral = b[1:3]
-        radius = float(np.linalg.norm(lateral))
+        x, y, z, _ = b.tolist()
+        on_wall = x <= self.wall_tolerance
+        radius = math.sqrt(y * y + z * z)
         if self.phase_ == "approach":
             if not on_wall:
-                return _greedy(b)
+                return _unit3(-x, -y, -z)
             self.phase_ = "centre"
         if self.phase_ == "centre":
             if radius > 0.5 * self.pitch:
-                return unit(np.r_[-self.press, -lateral / radius], fallback=_MINUS_X)
+                return _unit3(-self.press, -(y / radius), -(z / radius))
             self.phase_ = "spiral"
         if radius < 1e-9:
-            radial = np.array([1.0, 0.0])
+            ry, rz = 1.0, 0.0
         else:
-            radial = lateral / radius
-        tangential = np.array([-radial[1], radial[0]])  # counter-clockwise seen from the teacher
-        step = self.pitch / (2.0 * math.pi) * radial + max(radius, self.pitch / (2.0 * math.pi)) * tangential
-        step /= np.linalg.norm(step)
-        return unit(np.r_[-self.press, step], fallback=_MINUS_X)
+            ry, rz = y / radius, z / radius
+        ty, tz = -rz, ry  # tangential: counter-clockwise seen from the teacher
+        a = self.pitch / (2.0 * math.pi)
+        c = max(radius, a)
+        sy, sz = a * ry + c * ty, a * rz + c * tz
+        norm = math.sqrt(sy * sy + sz * sz)
+        return _unit3(-self.press, sy / norm, sz / norm)
 
 
 class RandomPolicy(BasePolicy):

@@ -35,6 +35,11 @@ chapter (or its expectation).
 sensed force toward 3 N along -x: ``v_x = -k_F (3 N - F_x) + nu max(xdot_x, 0)`` (the second term
 keeps the lift of the edge modulation); off contact the direction is followed. Above 8 N the
 lateral command stops and the plug backs off.
+
+**Per-step cost.** ``SearchAgent.act`` validates the observation once and then calls the filter,
+the policy and the controller through private shortcuts that skip re-validating (the same results
+as their public methods); the GMM direction (conditional, Eq. 4.5.2 and 4.5.3) is one numba kernel
+call (:mod:`pbdpomdp.policy._kernels`) and the controller works on floats.
 """
 from __future__ import annotations
 
@@ -46,7 +51,8 @@ from typing import Any
 
 import numpy as np
 
-from pbdpomdp.policy.base import BasePolicy, unit
+from pbdpomdp.policy import _kernels
+from pbdpomdp.policy.base import BasePolicy, check_belief, check_current, unit
 from pbdpomdp.policy.gmm import GaussianMixture
 from pbdpomdp.world import ContactFeature
 
@@ -60,6 +66,8 @@ __all__ = [
     "favoured_expectation",
     "force_modulation",
 ]
+
+_SURFACE = int(ContactFeature.SURFACE)
 
 #: Metadata tags of saved policies.
 POLICY_TAG = "pbdpomdp.GMMPolicy"
@@ -102,21 +110,25 @@ def favoured_expectation(weights: np.ndarray, means: np.ndarray, current: np.nda
     return unit(expectation, fallback=unit(means[int(np.argmax(alpha))], fallback=current))
 
 
-def _rotation_y(angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def _rotation_z(angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def force_modulation(direction: np.ndarray, force: np.ndarray, force_scale: float = 5.0) -> np.ndarray:
     """Eq. 4.5.4: rotate ``direction`` (3,) toward +x by the lateral force (3,) N on the plug."""
-    c_y = float(np.clip(force[1] / force_scale, -1.0, 1.0))
-    c_z = float(np.clip(force[2] / force_scale, -1.0, 1.0))
-    return _rotation_y(-c_z * math.pi / 2) @ _rotation_z(c_y * math.pi / 2) @ np.asarray(direction, dtype=np.float64)
+    dx, dy, dz = np.asarray(direction, dtype=np.float64).tolist()
+    return np.array(_modulated(dx, dy, dz, float(force[1]), float(force[2]), force_scale))
+
+
+def _modulated(dx: float, dy: float, dz: float, fy: float, fz: float, force_scale: float) -> tuple[float, float, float]:
+    """``R_y(-c(F_z) pi/2) R_z(c(F_y) pi/2) (dx, dy, dz)`` of Eq. 4.5.4 in floats."""
+    c_y = min(max(fy / force_scale, -1.0), 1.0)
+    c_z = min(max(fz / force_scale, -1.0), 1.0)
+    angle_z, angle_y = c_y * math.pi / 2, -c_z * math.pi / 2
+    cz, sz = math.cos(angle_z), math.sin(angle_z)
+    ux, uy = cz * dx - sz * dy, sz * dx + cz * dy  # R_z first
+    cy, sy = math.cos(angle_y), math.sin(angle_y)
+    return cy * ux + sy * dz, uy, cy * dz - sy * ux
+
+
+def _all_finite(values: list) -> bool:
+    return all(map(math.isfinite, values))
 
 
 def _check_vector(value: Any, size: int, name: str) -> np.ndarray:
@@ -124,9 +136,27 @@ def _check_vector(value: Any, size: int, name: str) -> np.ndarray:
         out = np.array(value, dtype=np.float64)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a ({size},) real vector, got {value!r}") from None
-    if out.shape != (size,) or not np.all(np.isfinite(out)):
+    if out.shape != (size,) or not _all_finite(out.tolist()):
         raise ValueError(f"{name} must be a finite ({size},) vector, got {value!r}")
     return out
+
+
+def _check_feature(feature: Any, name: str = "feature") -> int:
+    if not (isinstance(feature, (int, np.integer)) and 0 <= int(feature) <= 31):
+        raise ValueError(f"{name} must be an int code in 0..31, got {feature!r}")
+    return int(feature)
+
+
+def _shortcut(obj: Any, public: str, private: str) -> Any:
+    """``obj.<private>`` when the class that defines ``obj.<public>`` also defines it, else None.
+
+    The per-step shortcuts skip the validation of the public method they stand for; a subclass that
+    overrides the public method without its shortcut is called through the public method.
+    """
+    for klass in type(obj).__mro__:
+        if public in vars(klass):
+            return getattr(obj, private) if private in vars(klass) else None
+    return None
 
 
 @dataclass(frozen=True)
@@ -191,9 +221,11 @@ class SearchController:
 
     def speed(self, position: np.ndarray) -> float:
         """nu of Eq. 4.5.5 for the believed socket-frame position (3,) m; m/s."""
+        return self._speed(*_check_vector(position, 3, "position").tolist())
+
+    def _speed(self, x: float, y: float, z: float) -> float:
         cfg = self.config
-        distance = float(np.linalg.norm(_check_vector(position, 3, "position")))
-        return float(np.clip(cfg.speed_gain * distance, cfg.min_speed, cfg.max_speed))
+        return min(max(cfg.speed_gain * math.sqrt(x * x + y * y + z * z), cfg.min_speed), cfg.max_speed)
 
     def command(self, direction: np.ndarray, wrench: np.ndarray, feature: int, position: np.ndarray) -> np.ndarray:
         """Velocity command (3,) m/s, wall frame.
@@ -209,21 +241,27 @@ class SearchController:
         position : (3,) array
             Believed socket-frame position x_hat, m (for the speed law).
         """
+        direction = _check_vector(direction, 3, "direction").tolist()
+        wrench = _check_vector(wrench, 6, "wrench").tolist()
+        feature = _check_feature(feature)
+        position = _check_vector(position, 3, "position").tolist()
+        return self._command_floats(direction, wrench, feature, position)
+
+    def _command_floats(self, direction: Sequence[float], wrench: Sequence[float], feature: int,
+                        position: Sequence[float]) -> np.ndarray:
+        """:meth:`command` for validated finite floats (SearchAgent's per-step path)."""
         cfg = self.config
-        direction = _check_vector(direction, 3, "direction")
-        force = _check_vector(wrench, 6, "wrench")[:3]
-        if not (isinstance(feature, (int, np.integer)) and 0 <= int(feature) <= 31):
-            raise ValueError(f"feature must be an int code in 0..31, got {feature!r}")
+        dx, dy, dz = direction
+        fx, fy, fz = wrench[0], wrench[1], wrench[2]
         if cfg.modulate:
-            direction = force_modulation(direction, force, cfg.force_scale)
-        nu = self.speed(position)
-        command = nu * direction
-        regulation = float(np.clip(-cfg.force_gain * (cfg.force_target - force[0]), -cfg.max_speed, cfg.max_speed))
-        if float(np.linalg.norm(force)) > cfg.force_limit:
-            command = np.array([max(regulation, 0.0), 0.0, 0.0])
-        elif int(feature) & ContactFeature.SURFACE:
-            command[0] = regulation + nu * max(direction[0], 0.0)
-        return command
+            dx, dy, dz = _modulated(dx, dy, dz, fy, fz, cfg.force_scale)
+        nu = self._speed(*position)
+        regulation = min(max(-cfg.force_gain * (cfg.force_target - fx), -cfg.max_speed), cfg.max_speed)
+        if math.sqrt(fx * fx + fy * fy + fz * fz) > cfg.force_limit:
+            return np.array([max(regulation, 0.0), 0.0, 0.0])
+        if feature & _SURFACE:
+            return np.array([regulation + nu * max(dx, 0.0), nu * dy, nu * dz])
+        return np.array([nu * dx, nu * dy, nu * dz])
 
 
 class GMMPolicy(BasePolicy):
@@ -274,6 +312,7 @@ class GMMPolicy(BasePolicy):
         outputs = sorted(velocity_indices)
         self._order = [outputs.index(i) for i in velocity_indices]
         self.mode_switches_ = 0
+        self._kernel: _GMRKernelState | None = None
 
     def _reset(self, rng: np.random.Generator | None) -> None:
         self.mode_switches_ = 0
@@ -283,14 +322,49 @@ class GMMPolicy(BasePolicy):
         result = self.model.condition(self.belief_indices, np.asarray(b, dtype=np.float64)[None, :])
         return result.weights[0], result.means[0][:, self._order]
 
+    def _kernel_state(self) -> "_GMRKernelState":
+        """The conditioning's parameters laid out for the single-query kernel (rebuilt after a refit)."""
+        maps = self.model._conditional_maps(self.belief_indices)
+        state = self._kernel
+        if state is None or state.maps is not maps:
+            state = self._kernel = _GMRKernelState.of(maps, self._order)
+        return state
+
+    def direction(self, b: np.ndarray, current: np.ndarray) -> np.ndarray:
+        """Unit search direction (3,) for the socket-frame belief ``b`` (4,) (Eq. 4.5.1-4.5.3)."""
+        b = check_belief(b)
+        check_current(current)
+        return self._direction_unchecked(b, np.array(current, dtype=np.float64))
+
     def _direction(self, b: np.ndarray, current: np.ndarray | None) -> np.ndarray:
-        weights, means = self.conditional(b)
-        if current is None or alignment_weights(weights, means, current).sum() < self.mode_threshold:
+        return self._direction_unchecked(b, np.zeros(3) if current is None else current)
+
+    def _direction_unchecked(self, b: np.ndarray, current: np.ndarray) -> np.ndarray:
+        """:meth:`direction` for a finite float (4,) ``b`` and a (3,) unit or zero float ``current``.
+
+        conditional(), alignment_weights() and favoured_expectation() in one kernel call; a mode
+        switch (and the rare fallbacks) continue in Python with the generator.
+        """
+        state = self._kernel_state()
+        weights, means, alpha = state.weights, state.means, state.alpha
+        out = np.empty(3)
+        status = _kernels.gmr_direction(b, current, self.mode_threshold, *state.parameters, weights, means, alpha, out)
+        if status == _kernels.DIRECTION_DONE:
+            return out
+        norm = math.sqrt(current.dot(current))
+        followed = current / norm if norm != 0.0 else None
+        if status == _kernels.DIRECTION_NEW_MODE:
             k = int(self._require_rng().choice(weights.size, p=weights / weights.sum()))
-            fallback = current if current is not None else np.array([-1.0, 0.0, 0.0])
-            current = unit(means[k], fallback=fallback)
+            followed = unit(means[k], fallback=followed if followed is not None else np.array([-1.0, 0.0, 0.0]))
             self.mode_switches_ += 1
-        return favoured_expectation(weights, means, current)
+            status = _kernels.favoured_direction(weights, means, followed, -np.inf, alpha, out)
+            if status == _kernels.DIRECTION_DONE:
+                return out
+        if status == _kernels.DIRECTION_NO_SUPPORT:
+            fallback = np.array(followed, dtype=np.float64)
+        else:  # the expectation cancelled out: the most aligned mode
+            fallback = unit(means[int(np.argmax(alpha))], fallback=followed)
+        return fallback / math.sqrt(fallback.dot(fallback))
 
     # ------------------------------------------------------------------ persistence
     def save(self, path: str | os.PathLike) -> None:
@@ -322,6 +396,26 @@ class GMMPolicy(BasePolicy):
             )
         except (KeyError, TypeError) as error:
             raise ValueError(f"{path}: invalid policy metadata: {error}") from None
+
+
+@dataclass(frozen=True)
+class _GMRKernelState:
+    """A GMMPolicy's conditioning x_dot | b for :func:`pbdpomdp.policy._kernels.gmr_direction`, with its
+    output buffers (outputs in (x, y, z) order)."""
+
+    maps: Any  # the model's _ConditionalMaps these were built from
+    parameters: tuple[np.ndarray, ...]  # mean_in, prec_chol_in, log_const_in, mean_out, gain
+    weights: np.ndarray
+    means: np.ndarray
+    alpha: np.ndarray
+
+    @classmethod
+    def of(cls, maps: Any, order: Sequence[int]) -> "_GMRKernelState":
+        c = np.ascontiguousarray
+        parameters = (c(maps.mean_in), c(maps.prec_chol_in), c(maps.log_const_in), c(maps.mean_out[:, order]),
+                      c(maps.gain[:, order, :]))
+        n_components, n_out = parameters[3].shape
+        return cls(maps, parameters, np.empty(n_components), np.empty((n_components, n_out)), np.empty(n_components))
 
 
 class WrenchPolicy:
@@ -411,6 +505,34 @@ class SearchAgent:
         self.controller = controller if controller is not None else SearchController()
         self.world = world
         self._socket = np.array(world.socket_position, dtype=np.float64)
+        self._socket_floats = tuple(self._socket.tolist())
+        self._steps: tuple | None = None
+
+    def _step_functions(self) -> tuple:
+        """(predict, update, direction, command) of the current filter, policy and controller.
+
+        Their unvalidated per-step shortcuts where they have them (``act`` validates the observation
+        once), else the public methods; rebuilt when one of the three attributes is replaced.
+        """
+        filt, policy, controller = self.filter, self.policy, self.controller
+        steps = self._steps
+        if steps is None or steps[0] is not filt or steps[1] is not policy or steps[2] is not controller:
+            direction = _shortcut(policy, "direction", "_direction_unchecked")
+            if direction is None:
+                def direction(b: np.ndarray, current: np.ndarray) -> np.ndarray:
+                    return np.asarray(policy.direction(b.copy(), current.copy()), dtype=np.float64)
+            command = _shortcut(controller, "command", "_command_floats")
+            if command is None:
+                def command(direction: list, wrench: list, feature: int, position: list) -> np.ndarray:
+                    return controller.command(np.array(direction), np.array(wrench), feature, np.array(position))
+            steps = self._steps = (
+                filt, policy, controller,
+                _shortcut(filt, "predict", "_predict_unchecked") or filt.predict,
+                _shortcut(filt, "update", "_update_unchecked") or filt.update,
+                direction,
+                command,
+            )
+        return steps[3:]
 
     def reset(self, prior: Any, rng: np.random.Generator) -> None:
         """Reset the filter to ``prior`` and the policy; ``rng`` is split between them."""
@@ -435,26 +557,34 @@ class SearchAgent:
         for key in ("velocity", "feature", "wrench"):
             if key not in observation:
                 raise ValueError(f"observation has no {key!r} entry")
+        # The observation is validated here, once; the filter, policy and controller are then called
+        # through their unvalidated shortcuts (same results as their public methods).
         velocity = _check_vector(observation["velocity"], 3, 'observation["velocity"]')
+        wrench = _check_vector(observation["wrench"], 6, 'observation["wrench"]').tolist()
+        feature = _check_feature(int(observation["feature"]), 'observation["feature"]')
+        predict, update, policy_direction, command = self._step_functions()
         time = observation.get("time")
         if self._last_time is None:
             dt = None if time is not None else self.controller.config.dt
         else:
             dt = float(time) - self._last_time if time is not None else self.controller.config.dt
-            if not dt > 0:
-                raise ValueError(f'observation["time"] must increase between steps, got dt = {dt!r}')
+            if not (dt > 0 and math.isfinite(dt)):
+                raise ValueError(f'observation["time"] must increase (finitely) between steps, got dt = {dt!r}')
         if time is not None:
             self._last_time = float(time)
         if dt is not None:
-            self.filter.predict(velocity, dt)
-        feature = int(observation["feature"])
-        self.filter.update(feature)
-        self.belief_ = self.filter.belief()
-        b = np.array(self.belief_.as_vector(), dtype=np.float64)
-        b[:3] -= self._socket
-        self.socket_belief_ = b
-        direction = np.asarray(self.policy.direction(b.copy(), self._current.copy()), dtype=np.float64)
+            predict(velocity, dt)
+        update(feature)
+        self.belief_ = belief = self.filter.belief()
+        x, y, z = belief.map_position.tolist()
+        sx, sy, sz = self._socket_floats
+        position = [x - sx, y - sy, z - sz]
+        self.socket_belief_ = b = np.array([*position, belief.entropy])
+        direction = policy_direction(b, self._current)
+        values = direction.tolist() if direction.shape == (3,) else None
+        if values is None or not _all_finite(values):
+            raise ValueError(f"direction must be a finite (3,) vector, got {direction!r}")
         self.direction_ = direction
         self._current = direction
         self.steps_ += 1
-        return self.controller.command(direction, observation["wrench"], feature, b[:3])
+        return command(values, wrench, feature, position)

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from pbdpomdp.estimation import Belief, Grid, compress, gaussian_entropy, histogram
+from pbdpomdp.estimation.compress import displaced
 from pbdpomdp.estimation.compress import hpd_mass
 from pbdpomdp.world import Box
 
@@ -61,6 +62,28 @@ def test_belief_is_immutable_and_vector_is_fresh():
     vector = belief.as_vector()
     vector[0] = 9.0
     assert belief.map_position[0] == 0.0 and vector.shape == (4,)
+
+
+def test_displaced_belief_widens_the_entropy_through_the_eigenvalues():
+    rng = np.random.default_rng(0)
+    a = rng.normal(scale=0.03, size=(3, 3))
+    belief = Belief(np.array([0.1, 0.2, 0.3]), -4.0, np.array([0.1, 0.2, 0.25]), a @ a.T + 1e-5 * np.eye(3))
+    offset = np.array([0.001, -0.002, 0.0005])
+    for variance in (0.0, 1e-6, 3e-4):
+        moved = displaced(belief, offset, variance, "gaussian")
+        widened = belief.covariance + variance * np.eye(3)
+        assert moved.entropy == pytest.approx(gaussian_entropy(widened), rel=0, abs=1e-12)
+        np.testing.assert_array_equal(moved.covariance, widened)
+        np.testing.assert_array_equal(moved.map_position, belief.map_position + offset)
+        np.testing.assert_array_equal(moved.mean, belief.mean + offset)
+        for array in (moved.map_position, moved.mean, moved.covariance):
+            with pytest.raises(ValueError):
+                array[0] = 1.0
+    assert displaced(belief, offset, 1e-4, "exact").entropy == -4.0
+    with pytest.raises(ValueError, match="positive definite"):
+        displaced(Belief(np.zeros(3), 0.0, np.zeros(3), np.diag([1.0, 1.0, -1.0])), offset, 0.0, "gaussian")
+    with pytest.raises(ValueError, match="offset"):
+        displaced(belief, np.zeros(2), 0.0, "gaussian")
 
 
 def test_hpd_mass_and_histogram():

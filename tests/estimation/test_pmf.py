@@ -160,3 +160,23 @@ def test_deterministic(world, path):
 def test_use_before_reset_is_an_error(world):
     with pytest.raises(RuntimeError, match="reset"):
         PointMassFilter(world).belief()
+
+
+def test_a_motion_model_subclass_sets_the_pending_noise(world):
+    from pbdpomdp.estimation.models import MotionModel
+
+    class Doubled(MotionModel):
+        def variance(self, displacement):
+            return 2.0 * super().variance(displacement)
+
+    grid = Grid.standard(0.02)
+    filters = [PointMassFilter(world, grid, motion=m, noise_batch=0.9) for m in (MotionModel(), Doubled())]
+    widening = []
+    for filt in filters:
+        filt.reset(PRIOR)
+        before = filt.belief().covariance
+        filt.predict(np.array([-0.05, 0.01, 0.0]), 0.01)
+        widening.append(np.diag(filt.belief().covariance - before))
+    step = np.linalg.norm([-0.05e-2, 0.01e-2, 0.0])
+    np.testing.assert_allclose(widening[0], 1e-4 * step, rtol=1e-6)
+    np.testing.assert_allclose(widening[1], 2.0 * widening[0], rtol=1e-9)

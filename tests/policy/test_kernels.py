@@ -55,3 +55,66 @@ def test_block_count_depends_on_rows_only():
     assert _kernels.block_count(2048) == 1
     assert _kernels.block_count(2049) == 2
     assert _kernels.block_count(10**9) == 256
+
+
+def gmr_problem(rng, k=40, di=4, do=3):
+    mean_in = rng.normal(size=(k, di))
+    prec_chol = np.triu(rng.normal(scale=0.3, size=(k, di, di)), 1) + np.eye(di) * rng.uniform(0.5, 3.0, size=(k, 1, di))
+    log_const = rng.normal(size=k)
+    mean_out = rng.normal(size=(k, do))
+    mean_out[3] = 0.0  # a zero conditional mean counts as perpendicular (when its gain is zero too)
+    gain = rng.normal(scale=0.5, size=(k, do, di))
+    gain[3] = 0.0
+    return mean_in, prec_chol, log_const, mean_out, gain
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_gmr_direction_matches_numpy(seed):
+    rng = np.random.default_rng(seed)
+    parameters = gmr_problem(rng)
+    k, do = parameters[3].shape
+    b = rng.normal(size=4)
+    statuses = set()
+    for current, threshold in ((rng.normal(size=3), 0.0), (np.zeros(3), 0.0), (parameters[3][0], 0.0),
+                               (rng.normal(size=3), 0.99)):
+        current = current / max(np.linalg.norm(current), 1.0)
+        fast = [np.empty(k), np.empty((k, do)), np.empty(k), np.empty(do)]
+        slow = [np.empty(k), np.empty((k, do)), np.empty(k), np.empty(do)]
+        status = _kernels.gmr_direction(b, current, threshold, *parameters, *fast)
+        assert status == _kernels.gmr_direction_numpy(b, current, threshold, *parameters, *slow)
+        statuses.add(status)
+        for a, c in zip(fast[:2], slow[:2]):
+            np.testing.assert_allclose(a, c, rtol=1e-10, atol=1e-12)
+        assert fast[0].sum() == pytest.approx(1.0, abs=1e-12)
+        np.testing.assert_array_equal(fast[1][3], 0.0)
+        if status == _kernels.DIRECTION_NEW_MODE:
+            continue
+        for a, c in zip(fast[2:], slow[2:]):
+            np.testing.assert_allclose(a, c, rtol=1e-10, atol=1e-12)
+        assert fast[2][3] == pytest.approx(fast[0][3] * np.exp(-np.pi / 2), rel=1e-12)
+        assert np.linalg.norm(fast[3]) == pytest.approx(1.0, abs=1e-15)
+    assert statuses == {_kernels.DIRECTION_DONE, _kernels.DIRECTION_NEW_MODE}
+
+
+def test_favoured_sum_matches_numpy_and_handles_no_support():
+    rng = np.random.default_rng(9)
+    weights = rng.dirichlet(np.ones(6))
+    means = rng.normal(size=(6, 3))
+    current = np.array([0.0, 0.6, 0.8])
+    outs = [(np.empty(6), np.empty(3)) for _ in range(2)]
+    total = _kernels.favoured_sum(weights, means, current, *outs[0])
+    assert total == pytest.approx(_kernels.favoured_sum_numpy(weights, means, current, *outs[1]), rel=1e-12)
+    for a, c in zip(*outs):
+        np.testing.assert_allclose(a, c, rtol=1e-10, atol=1e-14)
+    alpha, out = np.empty(6), np.ones(3)
+    assert _kernels.favoured_sum(np.zeros(6), means, current, alpha, out) == 0.0
+    np.testing.assert_array_equal(out, 0.0)
+    for threshold in (-np.inf, 0.5):
+        alpha, out = np.empty(6), np.empty(3)
+        status = _kernels.favoured_direction(np.zeros(6), means, current, threshold, alpha, out)
+        assert status == _kernels.favoured_direction_numpy(np.zeros(6), means, current, threshold, alpha, out)
+        assert status == (_kernels.DIRECTION_NO_SUPPORT if threshold < 0 else _kernels.DIRECTION_NEW_MODE)
+    opposite = np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]])
+    status = _kernels.favoured_direction(np.array([0.5, 0.5]), opposite, np.array([1.0, 0.0, 0.0]), 0.0,
+                                         np.empty(2), np.empty(3))
+    assert status == _kernels.DIRECTION_CANCELLED

@@ -1,0 +1,269 @@
+"""Benchmark: cost of one step of a search rollout (agent.act + env.step), per policy.
+
+A step of :func:`pbdpomdp.studies.search.search_rollout` is ``SearchAgent.act(observation)`` (PMF
+predict/update/belief, the policy's direction, the §4.5 controller) followed by ``SearchEnv.step``.
+This script runs fixed-seed rollouts in the kinematic search world exactly as ``search_rollout`` sets
+them up (1 cm standard grid, PMF with the active region, speeds 2-5 cm/s) with the step budget as the
+only termination, and prints the wall time per step of the whole loop and of its two halves, for
+
+* ``GMM``: a GMMPolicy (the saved policy ``--policy``, K = 40 for the lead's demo policy; without
+  one, a K = 40 mixture learned from synthetic greedy-like data),
+* ``Greedy`` and ``Spiral`` (:mod:`pbdpomdp.policy.baselines`).
+
+The peer is the code this optimisation started from (commit 8e6aac3), measured on the same machine
+with the same command (``--steps 4000 --repeat 3``, best of 3, 2 cores, nothing else running), us/step:
+
+    ========  ======  =====  ========
+    policy    total   act    env.step
+    ========  ======  =====  ========
+    GMM        348.3  325.7   19.2
+    Greedy     182.8  161.4   18.5
+    Spiral     203.6  180.6   20.0
+    ========  ======  =====  ========
+
+(filled in from ``--steps 4000`` before any change; see BEFORE below, printed next to the figures
+of the current code).
+
+Identity check: ``--record PREFIX`` writes every step's observation, command, belief and direction
+of 2,000-step rollouts (two seeds/conditions per policy) plus the JSON result of
+``search_rollout`` to ``PREFIX_<policy>.npz``; ``--compare PREFIX`` recomputes them with the
+current code and reports the largest difference (it must be below 1e-9, and the features and
+step counts must be equal).
+
+Run: ``/work/venv/bin/python benchmarks/bench_rollout.py [--steps 4000] [--repeat 3]``
+``[--policy /work/lead/demoq/policy_gmm.npz] [--record PREFIX | --compare PREFIX]``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from pbdpomdp.envs.search import START_REGION, SearchConfig, SearchEnv
+from pbdpomdp.estimation import ACTIVE_THRESHOLD, Grid, PointMassFilter
+from pbdpomdp.policy.baselines import make_policy
+from pbdpomdp.policy.control import ControllerConfig, GMMPolicy, SearchAgent, SearchController
+from pbdpomdp.world import Box, World
+
+#: us/step of the starting commit (8e6aac3), ``--steps 4000 --repeat 3``: (total, act, env.step).
+BEFORE = {"GMM": (348.3, 325.7, 19.2), "Greedy": (182.8, 161.4, 18.5), "Spiral": (203.6, 180.6, 20.0)}
+DEFAULT_POLICY = "/work/lead/demoq/policy_gmm.npz"
+#: The code this optimisation started from.
+PEER_COMMIT = "8e6aac3"
+#: (seed, start or None for a random one, socket (y, z), prior box) of the identity-check rollouts; the
+#: last two start 8 and 2 cm from the wall with a prior around the start, so they reach contact.
+CASES = ((0, (0.45, 0.15, 0.125), (0.0, 0.0), START_REGION), (1, None, (0.1, -0.05), START_REGION),
+         (2, (0.08, 0.12, 0.05), (0.0, 0.0), ((0.03, 0.07, 0.0), (0.13, 0.17, 0.1))),
+         (3, (0.02, 0.15, 0.1), (0.05, 0.0), ((0.0, 0.1, 0.05), (0.05, 0.2, 0.15))))
+TRACE_KEYS = ("true_position", "velocity", "wrench", "feature", "command", "belief", "mean", "covariance",
+              "direction", "socket_belief")
+
+
+def synthetic_gmm(k: int = 40, seed: int = 0) -> GMMPolicy:
+    """A K-component GMMPolicy learned from synthetic [xdot, x_map, H] data (greedy-like, noisy)."""
+    from pbdpomdp.policy.gmm import GaussianMixture
+
+    rng = np.random.default_rng(seed)
+    x = rng.uniform([0.0, -0.4, -0.2], [0.5, 0.4, 0.2], (6000, 3))
+    h = rng.uniform(-12.0, -4.0, (6000, 1))
+    v = -x + 0.05 * rng.standard_normal(x.shape)
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    model = GaussianMixture(k, max_iter=50).fit(np.hstack([v, x, h]), rng=rng)
+    return GMMPolicy(model)
+
+
+def policies(path: str | None) -> dict:
+    if path and os.path.exists(path):
+        gmm = GMMPolicy.load(path)
+    else:
+        gmm = synthetic_gmm()
+    return {"GMM": gmm, "Greedy": make_policy("greedy"), "Spiral": make_policy("spiral")}
+
+
+def setup(policy, seed: int, steps: int, start=(0.45, 0.15, 0.125), socket=(0.0, 0.0), prior=START_REGION):
+    """Env and agent exactly as ``search_rollout`` builds them (budget termination); first TimeStep."""
+    world = World(socket="A", socket_position=np.array([0.0, *socket]))
+    env_rng, agent_rng = np.random.default_rng(seed).spawn(2)
+    env = SearchEnv(SearchConfig(socket="A", socket_position=socket, start=start, termination="budget",
+                                 max_steps=steps), seed=env_rng)
+    filt = PointMassFilter(world, Grid.standard(0.01), active_threshold=ACTIVE_THRESHOLD)
+    agent = SearchAgent(filt, policy, SearchController(ControllerConfig(min_speed=0.02, max_speed=0.05)), world)
+    agent.reset(Box(*prior), agent_rng)
+    return env, agent, env.reset()
+
+
+def trace(policy, seed: int, steps: int, start, socket, prior) -> dict[str, np.ndarray]:
+    """Every step's observation, command, belief and direction of one rollout."""
+    env, agent, step = setup(policy, seed, steps, start, socket, prior)
+    out = {k: [] for k in TRACE_KEYS}
+    while not step.last():
+        action = agent.act(step.observation)
+        b = agent.belief_
+        for key, value in (("command", action), ("belief", b.as_vector()), ("mean", b.mean),
+                           ("covariance", b.covariance), ("direction", agent.direction_),
+                           ("socket_belief", agent.socket_belief_)):
+            out[key].append(np.array(value, dtype=float))
+        step = env.step(action)
+        for key in ("true_position", "velocity", "wrench", "feature"):
+            out[key].append(np.array(step.observation[key]))
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def rollout_result(policy, seed: int, steps: int, start, socket, prior) -> dict:
+    """``search_rollout``'s JSON result (search termination, ``steps`` budget)."""
+    from pbdpomdp.studies.search import Condition, RolloutSettings, search_rollout
+
+    condition = Condition("bench", start, prior[0], prior[1], socket_position=socket)
+    return search_rollout({"policy": policy, "condition": condition, "settings": RolloutSettings(max_steps=steps)},
+                          np.random.default_rng(seed))
+
+
+def record(prefix: str, pols: dict, steps: int) -> None:
+    for name, policy in pols.items():
+        arrays = {}
+        results = []
+        for seed, start, socket, prior in CASES:
+            for key, value in trace(policy, seed, steps, start, socket, prior).items():
+                arrays[f"{seed}_{key}"] = value
+            results.append(rollout_result(policy, seed, steps, start, socket, prior))
+        np.savez(f"{prefix}_{name.lower()}.npz", results=np.array(json.dumps(results)), **arrays)
+        print(f"recorded {prefix}_{name.lower()}.npz")
+
+
+def _flat(value):
+    if isinstance(value, dict):
+        return [x for k in sorted(value) for x in _flat(value[k])]
+    if isinstance(value, (list, tuple)):
+        return [x for v in value for x in _flat(v)]
+    return [value]
+
+
+def compare(prefix: str, pols: dict, steps: int) -> bool:
+    ok = True
+    for name, policy in pols.items():
+        with np.load(f"{prefix}_{name.lower()}.npz", allow_pickle=False) as data:
+            saved = {k: data[k] for k in data.files}
+        worst, where = 0.0, ""
+        for seed, start, socket, prior in CASES:
+            now = trace(policy, seed, steps, start, socket, prior)
+            for key, value in now.items():
+                ref = saved[f"{seed}_{key}"]
+                if ref.shape != value.shape:
+                    print(f"  {name} seed {seed} {key}: shape {value.shape} != {ref.shape}")
+                    ok = False
+                    continue
+                if key == "feature" and not np.array_equal(ref, value):
+                    print(f"  {name} seed {seed}: features differ")
+                    ok = False
+                diff = float(np.max(np.abs(ref - value))) if ref.size else 0.0
+                if diff > worst:
+                    worst, where = diff, f"seed {seed} {key}"
+        results = [rollout_result(policy, seed, steps, start, socket, prior) for seed, start, socket, prior in CASES]
+        old = json.loads(str(saved["results"][()]))
+        a, b = _flat(results), _flat(old)
+        if len(a) != len(b) or any(type(x) is not type(y) for x, y in zip(a, b)):
+            print(f"  {name}: search_rollout results differ in structure")
+            ok = False
+        else:
+            for x, y in zip(a, b):
+                if isinstance(x, float):
+                    if abs(x - y) > 1e-9:
+                        ok = False
+                        worst = max(worst, abs(x - y))
+                        where = "search_rollout result"
+                elif x != y:
+                    ok = False
+                    print(f"  {name}: search_rollout results differ ({x!r} != {y!r})")
+        ok = ok and worst <= 1e-9
+        print(f"{name:8s} max |difference| {worst:.3g} {('(' + where + ')') if where else ''}"
+              f" -> {'identical to 1e-9' if worst <= 1e-9 else 'DIFFERENT'}")
+    return ok
+
+
+def time_rollout(policy, steps: int, seed: int = 3) -> tuple[float, float, float, float]:
+    """(wall total, CPU total, CPU act, CPU env.step) us/step over a ``steps``-step rollout.
+
+    CPU time (this thread's) is what the figures compare: the machine is shared, and every kernel
+    on the path is single-threaded.
+    """
+    env, agent, step = setup(policy, seed, steps)
+    cpu = time.thread_time
+    t_act = t_env = 0.0
+    wall, begin = time.perf_counter(), cpu()
+    while not step.last():
+        t0 = cpu()
+        action = agent.act(step.observation)
+        t1 = cpu()
+        step = env.step(action)
+        t2 = cpu()
+        t_act += t1 - t0
+        t_env += t2 - t1
+    total, wall = cpu() - begin, time.perf_counter() - wall
+    n = env.steps
+    return 1e6 * wall / n, 1e6 * total / n, 1e6 * t_act / n, 1e6 * t_env / n
+
+
+def measure(path: str | None, steps: int, repeat: int) -> dict[str, list[float]]:
+    """{policy: [wall, cpu, act, env]} us/step, best (lowest CPU total) of ``repeat`` rollouts."""
+    pols = policies(path)
+    time_rollout(pols["Greedy"], 200)  # warm-up: filter reset per (world, grid), numba caches
+    time_rollout(pols["GMM"], 200)
+    return {name: list(min(time_rollout(policy, steps) for _ in range(repeat))) for name, policy in pols.items()}
+
+
+def measure_peer(commit: str, path: str | None, steps: int, repeat: int) -> dict[str, list[float]]:
+    """The same measurement in a subprocess running the package as of ``commit`` (git archive)."""
+    root = subprocess.run(["git", "rev-parse", "--show-toplevel"], capture_output=True, text=True,
+                          check=True, cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip()
+    with tempfile.TemporaryDirectory(prefix="pbdpomdp_peer_") as tree:
+        archive = subprocess.run(["git", "archive", commit, "pbdpomdp"], capture_output=True, check=True, cwd=root)
+        subprocess.run(["tar", "-x", "-C", tree], input=archive.stdout, check=True)
+        env = {**os.environ, "PYTHONPATH": tree}
+        out = subprocess.run([sys.executable, os.path.abspath(__file__), "--json", "--steps", str(steps),
+                              "--repeat", str(repeat), "--policy", path or ""],
+                             capture_output=True, text=True, check=True, env=env, cwd=tree)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=4000)
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--policy", default=DEFAULT_POLICY, help="saved GMMPolicy (.npz); synthetic if missing")
+    parser.add_argument("--peer", default=PEER_COMMIT, help="commit measured side by side ('' for none)")
+    parser.add_argument("--json", action="store_true", help="print the figures as one JSON line only")
+    parser.add_argument("--record", metavar="PREFIX", help="write identity-check trajectories")
+    parser.add_argument("--compare", metavar="PREFIX", help="compare with trajectories written by --record")
+    args = parser.parse_args()
+    if args.record:
+        record(args.record, policies(args.policy), 2000)
+        return
+    if args.compare:
+        raise SystemExit(0 if compare(args.compare, policies(args.policy), 2000) else 1)
+    ours = measure(args.policy, args.steps, args.repeat)
+    if args.json:
+        print(json.dumps(ours))
+        return
+    peer = measure_peer(args.peer, args.policy, args.steps, args.repeat) if args.peer else None
+    import pbdpomdp
+
+    print(f"us per rollout step, {args.steps} steps, best of {args.repeat} (CPU time of the thread; wall in "
+          f"brackets); current = {os.path.dirname(pbdpomdp.__file__)}, peer = commit {args.peer or '-'}")
+    print(f"{'policy':8s} {'total':>15s} {'act':>7s} {'env':>6s} | {'peer total':>15s} {'act':>7s} {'env':>6s}"
+          f" | speed-up")
+    for name, (wall, total, act, env) in ours.items():
+        line = f"{name:8s} {total:7.1f} [{wall:6.1f}] {act:7.1f} {env:6.1f}"
+        if peer is not None:
+            p_wall, p_total, p_act, p_env = peer[name]
+            line += f" | {p_total:7.1f} [{p_wall:6.1f}] {p_act:7.1f} {p_env:6.1f} | x{p_total / total:.2f}"
+        print(line)
+
+
+if __name__ == "__main__":
+    main()
