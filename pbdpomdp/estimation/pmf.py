@@ -161,6 +161,8 @@ class PointMassFilter:
         self.dropped_mass_ = 0.0
         self._normalise(1.0)
         self.recoveries_ = 0
+        self.ignored_ = 0  # readings no cell of the grid can explain
+        self._ignored_warned = False
         self.log_evidence_ = 0.0
         self._travel = np.inf  # distance since the last applied measurement: the first one applies
         self._last_feature = -1
@@ -382,7 +384,11 @@ class PointMassFilter:
             self._pdf[...] = explains * likelihood
             self.bbox_ = full_bbox(self.grid)
             return float(self._pdf.sum())
-        log.warning("feature %d is explained by no cell of the grid: measurement ignored", feature)
+        # Warn once per episode (a repeated impossible reading would flood the log), then debug.
+        level = logging.DEBUG if self._ignored_warned else logging.WARNING
+        log.log(level, "feature %d is explained by no cell of the grid: measurement ignored", feature)
+        self._ignored_warned = True
+        self.ignored_ += 1
         self._restore(prior, prior_bbox)
         return float(self._pdf.sum())
 
