@@ -53,7 +53,6 @@ from typing import Any
 
 import numpy as np
 from scipy import stats
-from scipy.spatial.transform import Rotation
 
 from pbdpomdp.studies import figures
 from pbdpomdp.studies.report import markdown_table
@@ -316,7 +315,7 @@ class _Track:
         self.path.append(self.last.tolist())
         connected = bool(observation["connected"]) and not env.failed
         return {
-            "distance": self.distance if self.edge_time is not None else float("nan"),
+            "distance": self.distance if self.edge_time is not None else None,
             "connected": connected,
             "success": connected,
             "edge": self.edge_time is not None,
@@ -331,23 +330,50 @@ class _Track:
 
 
 class _OrientationHold:
-    """The angular command: hold R_r = I (ω = −k angleaxis(R̂_r)), or sample π_θ2 during insertion."""
+    """The angular command: hold R_r = I (ω = −k angleaxis(R̂_r)), or sample π_θ2 during insertion.
+
+    R̂_r is kept as a unit quaternion (w, x, y, z) and updated by left-multiplication with
+    exp(ω Δt / 2) (ω in the wall frame, as the environment integrates its reference).
+    """
 
     def __init__(self, gain: float, wrench_policy: Any, rng: np.random.Generator) -> None:
         self.gain = gain
         self.wrench_policy = wrench_policy
         self.rng = rng
-        self.reference = Rotation.identity()
+        self.quaternion = (1.0, 0.0, 0.0, 0.0)
         self.insertion_steps = 0
+
+    def rotvec(self) -> np.ndarray:
+        """angleaxis(R̂_r) (3,), rad."""
+        w, x, y, z = self.quaternion
+        norm = math.sqrt(x * x + y * y + z * z)
+        if norm < 1e-12:
+            return np.zeros(3)
+        if w < 0:  # the shorter way round
+            w, x, y, z = -w, -x, -y, -z
+        angle = 2.0 * math.atan2(norm, w)
+        return np.array([x, y, z]) * (angle / norm)
 
     def omega(self, inserting: bool, wrench: np.ndarray) -> np.ndarray:
         if inserting and self.wrench_policy is not None:
             omega = np.asarray(self.wrench_policy.sample(wrench, self.rng), dtype=float)
             self.insertion_steps += 1
+        elif self.quaternion[0] == 1.0:
+            return np.zeros(3)  # at the reference: nothing to turn
         else:
-            omega = -self.gain * self.reference.as_rotvec()
+            omega = -self.gain * self.rotvec()
         omega = np.clip(np.nan_to_num(omega), -_MAX_ANGULAR_SPEED, _MAX_ANGULAR_SPEED)
-        self.reference = Rotation.from_rotvec(omega * _CONTROL_DT) * self.reference
+        speed = float(np.linalg.norm(omega))
+        half = 0.5 * _CONTROL_DT * speed  # exp(ω Δt / 2) = (cos(θ/2), sin(θ/2) ω / |ω|), θ = |ω| Δt
+        c = math.cos(half)
+        sx, sy, sz = (math.sin(half) / speed * omega).tolist() if speed > 0 else (0.0, 0.0, 0.0)
+        w, x, y, z = self.quaternion
+        q = (c * w - sx * x - sy * y - sz * z, c * x + sx * w + sy * z - sz * y,
+             c * y - sx * z + sy * w + sz * x, c * z + sx * y - sy * x + sz * w)
+        n = math.sqrt(sum(v * v for v in q))
+        self.quaternion = tuple(v / n for v in q)
+        if abs(self.quaternion[0]) > 1.0 - 1e-15:
+            self.quaternion = (1.0, 0.0, 0.0, 0.0)
         return omega
 
 
@@ -494,9 +520,9 @@ class ConnectionResults(SearchResults):
             for policy, records in by_policy.items():
                 d = connected_distances(records)
                 row = {"socket": socket, "policy": policy, "n": len(records), "connected": len(d),
-                       "success": len(d) / len(records) if records else float("nan"),
+                       "success": len(d) / len(records) if records else None,
                        "unstable": int(unstable.get(socket, {}).get(policy, 0)),
-                       "median": float("nan"), "q1": float("nan"), "q3": float("nan"), "iqr": float("nan")}
+                       "median": None, "q1": None, "q3": None, "iqr": None}
                 if len(d):
                     s = summarise(d)
                     row.update(median=s["median"], q1=s["q1"], q3=s["q3"], iqr=s["iqr"])
@@ -709,11 +735,15 @@ def figure_makers(grouped: dict, settings: ConnectionSettings) -> list:
 
 
 # -- the study ------------------------------------------------------------------------------------------------
-def policies_for(config: Config, learned: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The configured policies: GMM and Q-EM from ``learned`` (else learned on socket-A data), baselines."""
+def policies_for(config: Config, learned: dict[str, Any] | None = None, n_jobs: int = 1) -> dict[str, Any]:
+    """The configured policies: GMM and Q-EM from ``learned`` (else learned on socket-A data with the
+    teachers' protocol on ``n_jobs`` processes), Greedy and Spiral."""
     needs_learning = any(p in ("GMM", "Q-EM") for p in config.policies)
     if needs_learning and (learned is None or not {"GMM", "Q-EM"} & set(learned)):
-        learned = learned_policies(config.seed, config.trials_per_socket)
+        # Learned once per process and shared with the search-phase studies (``study all``), which
+        # ask with n_jobs=1: reuse theirs when any is cached (the result does not depend on n_jobs).
+        jobs = 1 if learned_policies.cache_info().currsize else n_jobs
+        learned = learned_policies(config.seed, config.trials_per_socket, n_jobs=jobs)
     baselines = baseline_policies()
     out = {}
     for name in config.policies:
@@ -789,7 +819,7 @@ def run(config: Config, runner: Runner | None = None, learned: dict[str, Any] | 
         return round(clock[-1] - clock[-2], 2)
 
     timings = {}
-    policies = policies_for(config, learned)
+    policies = policies_for(config, learned, n_jobs=runner.workers if runner.scheduler is None else 1)
     timings["policies"] = lap()
     humans = teacher_tasks(config)
     total = len(humans) + len(config.sockets) * len(policies) * config.runs

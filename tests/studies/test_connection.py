@@ -135,7 +135,7 @@ def test_distance_counts_from_the_first_socket_contact_until_the_end():
     never = C._Track(_obs([0.0, 0.0, 0.0]), stride=1)
     never.update(_obs([0.0, 0.01, 0.0], t=0.01))
     result = never.result(_Env(), _obs([0.0, 0.01, 0.0], False, 0.01))
-    assert math.isnan(result["distance"]) and not result["edge"] and not result["connected"]
+    assert result["distance"] is None and not result["edge"] and not result["connected"]
 
 
 def test_orientation_is_held_during_the_search_and_sampled_from_pi_theta2_during_insertion():
@@ -145,13 +145,13 @@ def test_orientation_is_held_during_the_search_and_sampled_from_pi_theta2_during
     for _ in range(50):
         np.testing.assert_allclose(hold.omega(True, np.zeros(6)), [0.2, 0.0, 0.0])
     assert wrench_policy.calls == 50 and hold.insertion_steps == 50
-    tilt = hold.reference.as_rotvec()
+    tilt = hold.rotvec()
     assert tilt[0] == pytest.approx(0.1, rel=1e-6)
     back = hold.omega(False, np.zeros(6))  # the search again: turn back toward R_r = I
     assert back[0] < 0 and abs(back[0]) == pytest.approx(0.2, rel=1e-6)
     for _ in range(400):
         hold.omega(False, np.zeros(6))
-    assert np.linalg.norm(hold.reference.as_rotvec()) < 1e-3
+    assert np.linalg.norm(hold.rotvec()) < 1e-3
     huge = C._OrientationHold(1.0, FixedOmega([50.0, 0.0, 0.0]), np.random.default_rng(0))
     assert huge.omega(True, np.zeros(6))[0] == 1.0  # bounded like the environment's command
     none = C._OrientationHold(1.0, None, np.random.default_rng(0))
@@ -229,7 +229,7 @@ def test_unstable_runs_are_left_out_and_counted():
     res = C.ConnectionResults("connection", "t", C.Config(runs=2), grouped, [], extra={"unstable": unstable})
     rows = {r["policy"]: r for r in res.table()}
     assert rows["Greedy"]["n"] == 1 and rows["Greedy"]["unstable"] == 1 and rows["Greedy"]["success"] == 1.0
-    assert rows["GMM"]["connected"] == 0 and math.isnan(rows["GMM"]["median"])  # no distance without connection
+    assert rows["GMM"]["connected"] == 0 and rows["GMM"]["median"] is None  # no distance without connection
     assert "Unstable simulations, left out: 1" in res.summary_markdown()
 
 
