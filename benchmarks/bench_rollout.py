@@ -4,33 +4,40 @@ A step of :func:`pbdpomdp.studies.search.search_rollout` is ``SearchAgent.act(ob
 predict/update/belief, the policy's direction, the §4.5 controller) followed by ``SearchEnv.step``.
 This script runs fixed-seed rollouts in the kinematic search world exactly as ``search_rollout`` sets
 them up (1 cm standard grid, PMF with the active region, speeds 2-5 cm/s) with the step budget as the
-only termination, and prints the wall time per step of the whole loop and of its two halves, for
+only termination, and prints the CPU time per step (this thread's; wall time in brackets) of the
+whole loop and of its two halves, for
 
 * ``GMM``: a GMMPolicy (the saved policy ``--policy``, K = 40 for the lead's demo policy; without
   one, a K = 40 mixture learned from synthetic greedy-like data),
 * ``Greedy`` and ``Spiral`` (:mod:`pbdpomdp.policy.baselines`).
 
-The peer is the code this optimisation started from (commit 8e6aac3), measured on the same machine
-with the same command (``--steps 4000 --repeat 3``, best of 3, 2 cores, nothing else running), us/step:
+The peer is the code this optimisation started from (commit 8e6aac3, ``--peer``), extracted with
+``git archive`` into a temporary directory and measured by this same script in a subprocess, side by
+side. Measured with the defaults (4000 steps, best of 5) on the shared 2-core machine at a load
+average of about 8, us/step (CPU):
 
-    ========  ======  =====  ========
-    policy    total   act    env.step
-    ========  ======  =====  ========
-    GMM        348.3  325.7   19.2
-    Greedy     182.8  161.4   18.5
-    Spiral     203.6  180.6   20.0
-    ========  ======  =====  ========
+    ========  ===============================  ===============================  ========
+    policy    this commit (total, act, env)    8e6aac3 (total, act, env)        speed-up
+    ========  ===============================  ===============================  ========
+    GMM        85.9   78.4   6.8                277.2  264.3  11.7              x3.2
+    Greedy     84.9   77.3   7.0                175.4  164.0  10.4              x2.1
+    Spiral    193.3  184.9   7.7                298.0  285.9  11.2              x1.5
+    ========  ===============================  ===============================  ========
 
-(filled in from ``--steps 4000`` before any change; see BEFORE below, printed next to the figures
-of the current code).
+About 60 us of a GMM or Greedy step are the point-mass filter's numba kernels (moments and MAP of
+the compression, scale/crop, shifts, diffusion; 12 % of steps change the masses), not Python; the
+Spiral's wall-pressing phase (after ~3000 steps) adds about one blocked whole-region shift
+(``shift_blocked``, ~1 ms) every four steps.
 
 Identity check: ``--record PREFIX`` writes every step's observation, command, belief and direction
-of 2,000-step rollouts (two seeds/conditions per policy) plus the JSON result of
-``search_rollout`` to ``PREFIX_<policy>.npz``; ``--compare PREFIX`` recomputes them with the
-current code and reports the largest difference (it must be below 1e-9, and the features and
-step counts must be equal).
+of 2,000-step rollouts (four seeds/conditions per policy, two of them in contact) plus the JSON
+result of :func:`~pbdpomdp.studies.search.search_rollout` to ``PREFIX_<policy>.npz``; ``--compare
+PREFIX`` recomputes them with the current code and reports the largest difference (it must be below
+1e-9, and the features and step counts must be equal). The trajectories of 8e6aac3 are in
+``/work/lead/perf_before_{gmm,greedy,spiral}.npz`` (``search_rollout`` itself belongs to the studies:
+a change there shows up in the compared results).
 
-Run: ``/work/venv/bin/python benchmarks/bench_rollout.py [--steps 4000] [--repeat 3]``
+Run: ``/work/venv/bin/python benchmarks/bench_rollout.py [--steps 4000] [--repeat 5]``
 ``[--policy /work/lead/demoq/policy_gmm.npz] [--record PREFIX | --compare PREFIX]``.
 """
 from __future__ import annotations
@@ -51,8 +58,6 @@ from pbdpomdp.policy.baselines import make_policy
 from pbdpomdp.policy.control import ControllerConfig, GMMPolicy, SearchAgent, SearchController
 from pbdpomdp.world import Box, World
 
-#: us/step of the starting commit (8e6aac3), ``--steps 4000 --repeat 3``: (total, act, env.step).
-BEFORE = {"GMM": (348.3, 325.7, 19.2), "Greedy": (182.8, 161.4, 18.5), "Spiral": (203.6, 180.6, 20.0)}
 DEFAULT_POLICY = "/work/lead/demoq/policy_gmm.npz"
 #: The code this optimisation started from.
 PEER_COMMIT = "8e6aac3"
@@ -214,7 +219,8 @@ def measure(path: str | None, steps: int, repeat: int) -> dict[str, list[float]]
     pols = policies(path)
     time_rollout(pols["Greedy"], 200)  # warm-up: filter reset per (world, grid), numba caches
     time_rollout(pols["GMM"], 200)
-    return {name: list(min(time_rollout(policy, steps) for _ in range(repeat))) for name, policy in pols.items()}
+    return {name: list(min((time_rollout(policy, steps) for _ in range(repeat)), key=lambda r: r[1]))
+            for name, policy in pols.items()}
 
 
 def measure_peer(commit: str, path: str | None, steps: int, repeat: int) -> dict[str, list[float]]:
@@ -234,7 +240,7 @@ def measure_peer(commit: str, path: str | None, steps: int, repeat: int) -> dict
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=4000)
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--policy", default=DEFAULT_POLICY, help="saved GMMPolicy (.npz); synthetic if missing")
     parser.add_argument("--peer", default=PEER_COMMIT, help="commit measured side by side ('' for none)")
     parser.add_argument("--json", action="store_true", help="print the figures as one JSON line only")

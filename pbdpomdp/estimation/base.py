@@ -67,13 +67,22 @@ class Belief:
         self.__dict__.update(map_position=map_position, entropy=float(entropy), mean=mean, covariance=covariance)
         return self
 
-    def _spectrum(self) -> tuple[float, float, float]:
-        """Eigenvalues of the covariance (ascending, m²), computed once per snapshot."""
-        spectrum = self.__dict__.get("_eigenvalues")
-        if spectrum is None:
-            spectrum = tuple(np.linalg.eigvalsh(self.covariance).tolist())
-            object.__setattr__(self, "_eigenvalues", spectrum)
-        return spectrum
+    def _widened_determinant(self, extra_variance: float) -> float:
+        """det(Σ + v I) (m⁶) for the covariance Σ and ``extra_variance`` v (m²).
+
+        det(Σ + v I) = v³ + c₂ v² + c₁ v + c₀ with c₂ = tr Σ, c₁ the sum of the principal 2 × 2 minors
+        and c₀ = det Σ; the coefficients are computed once per snapshot (in floats: a LAPACK call on a
+        3 × 3 matrix costs more than the arithmetic).
+        """
+        coefficients = self.__dict__.get("_characteristic")
+        if coefficients is None:
+            (a, b, c), (_, d, e), (_, _, f) = self.covariance.tolist()
+            coefficients = (a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d),
+                            (a * d - b * b) + (a * f - c * c) + (d * f - e * e), a + d + f)
+            object.__setattr__(self, "_characteristic", coefficients)
+        c0, c1, c2 = coefficients
+        v = extra_variance
+        return ((v + c2) * v + c1) * v + c0
 
     def as_vector(self) -> np.ndarray:
         """The belief vector b = [x̂^MAP (3), H] of shape (4,) (a fresh array)."""

@@ -50,13 +50,12 @@ def gaussian_entropy(covariance: np.ndarray) -> float:
     return 0.5 * (_LOG_2PIE_3 + logdet)
 
 
-def _widened_entropy(spectrum: tuple[float, float, float], extra_variance: float) -> float:
-    """Entropy of the Gaussian with covariance Σ + v I from the eigenvalues of Σ: ½(3 ln 2πe + Σ ln(λ_i + v))."""
-    first, second, third = spectrum
-    a, b, c = first + extra_variance, second + extra_variance, third + extra_variance
-    if not (a > 0.0 and b > 0.0 and c > 0.0):
+def _widened_entropy(belief: Belief, extra_variance: float) -> float:
+    """Entropy of the Gaussian with covariance Σ + v I of ``belief``: ½(3 ln 2πe + ln det(Σ + v I))."""
+    det = belief._widened_determinant(extra_variance)
+    if not det > 0.0:
         raise ValueError("covariance must be positive definite")
-    return 0.5 * (_LOG_2PIE_3 + (math.log(a) + math.log(b) + math.log(c)))
+    return 0.5 * (_LOG_2PIE_3 + math.log(det))
 
 
 def compress(
@@ -93,37 +92,32 @@ def compress(
     total, mean, cov, plogp, _ = K.moments(pdf, bbox, grid.lower, grid.resolution, entropy == "exact")
     if not (math.isfinite(total) and total > 0):
         raise ValueError("pdf has no mass to compress")
-    cov = cov + (grid.resolution**2 / 12.0 + float(extra_variance)) * _EYE3
-    spectrum = None
-    if entropy == "gaussian":
-        # From the eigenvalues, kept with the belief: displaced() widens it without a new decomposition.
-        spectrum = tuple(np.linalg.eigvalsh(cov).tolist())
-        h = _widened_entropy(spectrum, 0.0)
-    else:
-        # −Σ (p/T) ln(p/T) = −(Σ p ln p)/T + ln T, plus ln V for the density of a cell.
-        h = -plogp / total + np.log(total) + np.log(grid.cell_volume)
+    cov = np.ascontiguousarray(cov + (grid.resolution**2 / 12.0 + float(extra_variance)) * _EYE3, dtype=np.float64)
     index = K.map_index(pdf, bbox, MAP_RTOL)
     map_position = grid.position_of(index)
     mean = np.array(mean, dtype=np.float64)
     if offset is not None:
         map_position = map_position + offset
         mean = mean + offset
-    belief = Belief._trusted(map_position, h, mean, np.ascontiguousarray(cov, dtype=np.float64))
-    if spectrum is not None:
-        object.__setattr__(belief, "_eigenvalues", spectrum)
-    return belief
+    if entropy == "gaussian":
+        # det Σ from the covariance's characteristic polynomial, kept with the belief for displaced().
+        belief = Belief._trusted(map_position, 0.0, mean, cov)
+        object.__setattr__(belief, "entropy", _widened_entropy(belief, 0.0))
+        return belief
+    # −Σ (p/T) ln(p/T) = −(Σ p ln p)/T + ln T, plus ln V for the density of a cell.
+    return Belief._trusted(map_position, -plogp / total + np.log(total) + np.log(grid.cell_volume), mean, cov)
 
 
 def displaced(belief: Belief, offset: np.ndarray, extra_variance: float, entropy: str) -> Belief:
     """``belief`` of a pdf moved by ``offset`` (3,) m and widened by ``extra_variance`` m² per axis.
 
     The exact grid entropy is left as it is (it does not see pending noise); the Gaussian one is
-    recomputed from the widened covariance, through the eigenvalues λ_i of ``belief.covariance``
-    (computed once per belief): det(Σ + v I) = Π (λ_i + v).
+    recomputed from the widened covariance, through the characteristic polynomial of
+    ``belief.covariance`` (its coefficients computed once per belief): det(Σ + v I) = v³ + c₂ v² + c₁ v + c₀.
     """
     extra_variance = float(extra_variance)
     covariance = belief.covariance + extra_variance * _EYE3
-    h = _widened_entropy(belief._spectrum(), extra_variance) if entropy == "gaussian" else belief.entropy
+    h = _widened_entropy(belief, extra_variance) if entropy == "gaussian" else belief.entropy
     if type(offset) is not np.ndarray or offset.dtype != np.float64:
         offset = np.asarray(offset, dtype=float)
     if offset.shape != (3,):

@@ -64,7 +64,7 @@ def test_belief_is_immutable_and_vector_is_fresh():
     assert belief.map_position[0] == 0.0 and vector.shape == (4,)
 
 
-def test_displaced_belief_widens_the_entropy_through_the_eigenvalues():
+def test_displaced_belief_widens_the_entropy_through_the_characteristic_polynomial():
     rng = np.random.default_rng(0)
     a = rng.normal(scale=0.03, size=(3, 3))
     belief = Belief(np.array([0.1, 0.2, 0.3]), -4.0, np.array([0.1, 0.2, 0.25]), a @ a.T + 1e-5 * np.eye(3))
