@@ -65,7 +65,8 @@ _EDGES = {2: (1.0, 0.0), 4: (-1.0, 0.0), 8: (0.0, 1.0), 16: (0.0, -1.0)}  # edge
 _EDGE_MASK = 2 | 4 | 8 | 16
 _FINE_RESOLUTION = 0.0025
 _FINE_HALF_WIDTH = 0.06  # m, fine grid extent around the socket in y and z
-_BATCH = 8  # steps of perceived motion accumulated per filter update (a feature change flushes at once)
+_NOISE_ROWS = 512  # perceptual noise variates drawn at a time
+_BATCH = 16  # steps of perceived motion accumulated per filter update (a feature change flushes at once)
 
 
 @dataclass(frozen=True)
@@ -124,11 +125,11 @@ class TeacherProfile:
     velocity_noise: float = 0.1
     motion_noise: float = 3e-4
     heading_noise: float = 0.1
-    hesitation: float = 0.1
+    hesitation: float = 0.08
     pause: float = 0.8
     confidence: float = 0.025
-    precision: float = 0.003
-    aim_noise: float = 0.0006
+    precision: float = 0.004
+    aim_noise: float = 0.001
     lift: float = 0.04
     patience: float = 3.0
     practice: float = 0.005
@@ -157,20 +158,20 @@ class TeacherProfile:
 
 #: The ten teachers of the protocol. Group A = 1-5, group B = 6-10; #5 and #7 are the worst two.
 PROFILES: dict[int, TeacherProfile] = {p.teacher: p for p in (
-    TeacherProfile(1, "corner", speed=0.28, slide_speed=0.18, gain_error=0.03, motion_noise=4e-4, hesitation=0.05),
-    TeacherProfile(2, "side-edge", speed=0.25, slide_speed=0.16, gain_error=0.04),
-    TeacherProfile(3, "top-edge", speed=0.24, slide_speed=0.15, gain_error=0.04, hesitation=0.12),
-    TeacherProfile(4, "jump", speed=0.26, slide_speed=0.16, gain_error=0.03, lift=0.03),
-    TeacherProfile(5, "top-jump", speed=0.13, slide_speed=0.07, connect_speed=0.018, gain_error=0.10,
-                   velocity_noise=0.25, motion_noise=1e-4, heading_noise=0.3, hesitation=0.3, pause=1.5,
-                   confidence=0.04, lift=0.12, precision=0.004, aim_noise=0.0012, patience=4.0),
-    TeacherProfile(6, "spiral", speed=0.24, slide_speed=0.15, gain_error=0.04),
-    TeacherProfile(7, "wander", speed=0.12, slide_speed=0.07, connect_speed=0.018, gain_error=0.10,
-                   velocity_noise=0.25, motion_noise=1e-4, heading_noise=0.35, hesitation=0.3, pause=1.5,
+    TeacherProfile(1, "corner", speed=0.30, slide_speed=0.22, gain_error=0.03, motion_noise=4e-4, hesitation=0.05),
+    TeacherProfile(2, "side-edge", speed=0.28, slide_speed=0.20, gain_error=0.04),
+    TeacherProfile(3, "top-edge", speed=0.26, slide_speed=0.18, gain_error=0.04, hesitation=0.12),
+    TeacherProfile(4, "jump", speed=0.28, slide_speed=0.20, gain_error=0.03, lift=0.03),
+    TeacherProfile(5, "top-jump", speed=0.14, slide_speed=0.09, connect_speed=0.018, gain_error=0.12,
+                   velocity_noise=0.3, motion_noise=1e-4, heading_noise=0.45, hesitation=0.3, pause=1.5,
+                   confidence=0.04, lift=0.15, precision=0.004, aim_noise=0.0012, patience=4.0),
+    TeacherProfile(6, "spiral", speed=0.26, slide_speed=0.18, gain_error=0.04),
+    TeacherProfile(7, "wander", speed=0.14, slide_speed=0.09, connect_speed=0.018, gain_error=0.10,
+                   velocity_noise=0.25, motion_noise=1e-4, heading_noise=0.45, hesitation=0.3, pause=1.5,
                    confidence=0.04, precision=0.004, aim_noise=0.0012, patience=4.0),
-    TeacherProfile(8, "bottom-edge", speed=0.24, slide_speed=0.15, gain_error=0.05, hesitation=0.12),
-    TeacherProfile(9, "direct", speed=0.26, slide_speed=0.16, gain_error=0.03, motion_noise=4e-4),
-    TeacherProfile(10, "corner", speed=0.24, slide_speed=0.15, gain_error=0.035, hesitation=0.1),
+    TeacherProfile(8, "bottom-edge", speed=0.26, slide_speed=0.18, gain_error=0.05, hesitation=0.12),
+    TeacherProfile(9, "direct", speed=0.28, slide_speed=0.20, gain_error=0.03, motion_noise=4e-4),
+    TeacherProfile(10, "corner", speed=0.26, slide_speed=0.18, gain_error=0.035, hesitation=0.1),
 )}
 
 
@@ -228,10 +229,10 @@ class _Perception:
         self.coarse_grid = coarse_grid()
         motion = MotionModel(profile.motion_noise)
         # A teacher who finds his belief contradicted spreads it widely at once (5 cm), not in small steps.
-        self.coarse = PointMassFilter(world, self.coarse_grid, motion=motion, active_threshold=1e-10,
-                                      noise_batch=0.1, recovery_std=0.05)
+        self.coarse = PointMassFilter(world, self.coarse_grid, motion=motion, active_threshold=1e-8,
+                                      noise_batch=0.25, recovery_std=0.05, measurement_length=0.01)
         self.fine_grid = fine_grid(world)
-        self.fine = PointMassFilter(world, self.fine_grid, motion=motion, active_threshold=1e-10, noise_batch=0.1)
+        self.fine = PointMassFilter(world, self.fine_grid, motion=motion, active_threshold=1e-8, noise_batch=0.25)
         centres = self.fine_grid.centres().reshape(-1, 3)
         self._fine_centres = centres
         lower = np.min([b.lower for b in world.socket_boxes], axis=0)
@@ -247,6 +248,8 @@ class _Perception:
         self.rng = rng
         self.dt = dt
         self.gain = 1.0 + rng.normal(0.0, self.profile.gain_error, 3)
+        self._noise = np.zeros((0, 3))  # perceptual noise, drawn in blocks
+        self._row = 0
         self.coarse.reset(prior)
         self.fine_on = False
         self.odometry = np.zeros(3)  # perceived displacement since the reset, m
@@ -260,7 +263,11 @@ class _Perception:
     def sense(self, velocity: np.ndarray, feature: int) -> None:
         """One sample: the measured hand velocity (3,) m/s (perceived with error) and the feature."""
         speed = math.sqrt(float(velocity @ velocity))
-        perceived = self.gain * velocity + self.profile.velocity_noise * speed * self.rng.standard_normal(3)
+        if self._row >= len(self._noise):
+            self._noise = self.rng.standard_normal((_NOISE_ROWS, 3))
+            self._row = 0
+        perceived = self.gain * velocity + (self.profile.velocity_noise * speed) * self._noise[self._row]
+        self._row += 1
         step = perceived * self.dt
         self.odometry += step
         self._pending += step
@@ -416,6 +423,8 @@ class Teacher:
         # Day-to-day variability and practice over the session.
         self._pace = float(np.exp(rng.normal(0.0, 0.12))) * (1.0 + p.practice * trial)
         self._wobble = np.zeros(2)
+        self._wobble_noise = np.zeros((0, 2))
+        self._wobble_row = 0
         self.feature = 0
         self.previous = 0
         self.phase = "approach"
@@ -448,9 +457,13 @@ class Teacher:
     # -- low-level motion ---------------------------------------------------------------------
     def _wobbled(self, lateral: np.ndarray, speed: float) -> np.ndarray:
         """Lateral velocity (2,) with the hand's heading wobble (OU, correlation 0.5 s)."""
-        a = self.dt / 0.5
-        self._wobble += -a * self._wobble + math.sqrt(2 * a) * self.rng.standard_normal(2)
-        return lateral + self.profile.heading_noise * speed * self._wobble
+        if self._wobble_row >= len(self._wobble_noise):
+            self._wobble_noise = self.rng.standard_normal((_NOISE_ROWS, 2)) * math.sqrt(2 * self.dt / 0.5)
+            self._wobble_row = 0
+        self._wobble *= 1.0 - self.dt / 0.5
+        self._wobble += self._wobble_noise[self._wobble_row]
+        self._wobble_row += 1
+        return lateral + (self.profile.heading_noise * speed) * self._wobble
 
     def _command(self, vx: float, lateral: np.ndarray, speed: float) -> np.ndarray:
         lat = self._wobbled(lateral, speed)
@@ -473,15 +486,18 @@ class Teacher:
             vx = -0.3 * p.press_speed if self.feature & _SURFACE else 0.0
             yield np.array([vx, 0.0, 0.0])
 
-    def _believed_yz(self, fine: bool = False) -> np.ndarray:
-        if fine:
-            return self.perception.fine_belief().mean[1:].copy()
-        return self.perception.belief().map_position[1:].copy()
-
     def _believed(self, fine: bool = False) -> np.ndarray:
+        """Where the teacher believes the plug is (3,): the most likely position, or — on the socket with
+        a unimodal-looking belief (spread below 5 mm) — the mean, which is finer than a cell."""
         if fine:
-            return self.perception.fine_belief().mean.copy()
+            belief = self.perception.fine_belief()
+            if np.sqrt(np.max(np.diag(belief.covariance))) < 0.005:
+                return belief.mean.copy()
+            return belief.map_position.copy()
         return self.perception.belief().map_position.copy()
+
+    def _believed_yz(self, fine: bool = False) -> np.ndarray:
+        return self._believed(fine)[1:]
 
     def _spread(self, fine: bool = False) -> np.ndarray:
         """Believed standard deviations (3,) m."""
@@ -616,20 +632,23 @@ class Teacher:
     def _press_down(self, lateral: np.ndarray, speed: float = 0.03) -> Generator:
         """Move along −x (with a small ``lateral`` (y, z) velocity) until a contact is felt.
 
-        If the hand goes 4 cm further than the believed surface without feeling it (it passed over an
-        edge), it comes back 5 cm and moves 3 cm toward the wall's centre before trying again.
+        If the hand goes 4 cm past the wall's plane (in belief) without feeling anything (it passed
+        over an edge), it comes back 5 cm and moves 3 cm toward the wall's centre (on the socket: the
+        socket's centre) before trying again.
         """
         self.activity = "press"
+        fine = self.perception.fine_on
         for _ in range(5):
             start = self.perception.odometry[0]
-            reach = max(float(self._believed()[0]), 0.0) + 0.04
+            reach = max(float(self._believed(fine)[0]), 0.0) + 0.04
             while start - self.perception.odometry[0] < reach:
                 if self.feature:
                     return
                 yield np.array([-speed, *lateral])
             for _ in range(int(0.05 / speed / self.dt)):
                 yield np.array([speed, 0.0, 0.0])
-            centre = _unit(self.world.wall.centre[1:] - self._believed_yz())
+            goal = self._socket_yz if fine else self.world.wall.centre[1:]
+            centre = _unit(goal - self._believed_yz(fine))
             for _ in range(int(0.03 / 0.05 / self.dt)):
                 yield np.array([0.0, *(0.05 * centre)])
 
@@ -774,9 +793,9 @@ class Teacher:
             if event == "socket":
                 return True
             yield from self._recover_offset((0.0, 1.0))
-        if s in ("corner", "side-edge", "bottom-edge", "jump") or (s == "top-jump" and rng.random() < 0.5):
+        if s in ("corner", "side-edge", "jump") or (s == "top-jump" and rng.random() < 0.6):
             side = -1.0 if s == "jump" else self._side()
-            keep_off = 0.0 if s == "side-edge" else (-0.06 if s != "bottom-edge" else 0.06)
+            keep_off = 0.0 if s == "side-edge" else -0.06
             yield from self._pause()
             event = yield from self._to_edge((side, keep_off))
             if event == "socket":
@@ -833,8 +852,9 @@ class Teacher:
         p = self.profile
         speed = p.connect_speed * self._pace
         started = self.steps
-        failures = 0
-        while self.steps - started < 60.0 / self.dt:
+        failures, just_failed = 0, False
+        best, best_at = np.inf, self.steps
+        while self.steps - started < 40.0 / self.dt:
             if not self.perception.fine_consistent():
                 return
             belief = self._believed(fine=True)
@@ -846,13 +866,42 @@ class Teacher:
                 yield from self._climb(speed)
                 continue
             spread = self._spread(fine=True)
-            if max(spread[1], spread[2]) > 2.0 * p.precision:
+            if max(spread[1:]) < 0.8 * best:
+                best, best_at = max(spread[1:]), self.steps
+            elif (self.steps - best_at) * self.dt > 12.0:
+                # no progress for a while: start again from in front of the socket (Fig. 4.17)
+                self.activity = "reposition"
+                yield from self._reposition(speed)
+                best, best_at = np.inf, self.steps
+                continue
+            # At the holes' depth (down in socket B's funnel, or on a flat face) a loose belief will do:
+            # push and wiggle there.
+            deep = abs(belief[0] - self.world.socket_face_x) < 0.0015 and max(spread[1:]) < 4.0 * p.precision
+            if (max(spread[1], spread[2]) > 2.0 * p.precision and not deep) or just_failed:
+                # uncertain, or the holes were not where believed: feel a feature before trying again
                 self.activity = "feel"
                 yield from self._feel(spread, speed)
+                just_failed = False
                 continue
             self.activity = "insert"
             yield from self._insert(speed)
             failures += 1
+            just_failed = True
+
+    def _reposition(self, speed: float) -> Generator:
+        """Lift off the socket, move to in front of its believed centre, and press down onto it again."""
+        x = float(self._believed(fine=True)[0])
+        lifted = self.perception.odometry[0]
+        while self.perception.odometry[0] - lifted < self._socket_top + 0.015 - x:
+            yield self._command(2.0 * speed, np.zeros(2), 0.2 * speed)
+        here = self._believed_yz(fine=True) - self.perception.odometry[1:]
+        goal = self._socket_yz + self.rng.normal(0.0, 0.005, 2)
+        for _ in range(int(4.0 / self.dt)):
+            delta = goal - (here + self.perception.odometry[1:])
+            if np.linalg.norm(delta) < 0.002:
+                break
+            yield self._command(0.0, _unit(delta) * 2.0 * speed, speed)
+        yield from self._press_down(np.zeros(2), 2.0 * speed)
 
     def _climb(self, speed: float) -> Generator:
         """From the wall beside the socket onto its face: lift over it, move in, press down."""
@@ -879,9 +928,14 @@ class Teacher:
         """Slide across the socket toward its believed centre and 3 cm past it, to feel a feature: from
         outside, socket A's ring or socket B's funnel lies across the way; from inside, their far wall;
         on socket C, the far edge of the face. Half the time the slide goes along the least certain
-        axis only. An edge in the way toward the centre is felt, then hopped over."""
+        axis only, and a quarter of the time 1-4 cm in a random direction (a person does not repeat one
+        move forever). An edge in the way toward the centre is felt, then hopped over."""
         offset = self._believed_yz(fine=True) - self._socket_yz
-        if self.rng.random() < 0.5:
+        if self.rng.random() < 0.25:  # now and then somewhere else: a person does not repeat one move forever
+            angle = self.rng.uniform(0.0, 2.0 * np.pi)
+            direction = np.array([math.cos(angle), math.sin(angle)])
+            distance = float(self.rng.uniform(0.01, 0.04))
+        elif self.rng.random() < 0.5:
             axis = int(np.argmax(spread[1:]))
             direction = np.zeros(2)
             direction[axis] = -np.sign(offset[axis]) if abs(offset[axis]) > 0.002 else self.rng.choice([-1.0, 1.0])
@@ -919,9 +973,11 @@ class Teacher:
             yield np.array([-p.press_speed, *(np.clip(delta / 0.05, -0.02, 0.02))])
 
     def _hop(self, speed: float, target: np.ndarray) -> Generator:
-        """Lift over an edge in the way (6 mm), move over toward ``target`` (up to 3 cm), press down."""
+        """Lift over an edge in the way (6 mm; beside the socket, over its face), move over toward
+        ``target`` (up to 3 cm), press down."""
+        rise = max(0.006, self._socket_top + 0.006 - float(self._believed(fine=True)[0]))
         lifted = self.perception.odometry[0]
-        while self.perception.odometry[0] - lifted < 0.006:
+        while self.perception.odometry[0] - lifted < rise:
             yield self._command(2.0 * speed, np.zeros(2), 0.1 * speed)
         here = self._believed_yz(fine=True) - self.perception.odometry[1:]
         start = self.perception.odometry[1:].copy()
@@ -1018,9 +1074,13 @@ def _run_teacher(seed: int, specs: list[TrialSpec], time_limit: float, env_optio
             for spec in specs]
 
 
+_CHUNK = 3  # trials of one teacher per worker task
+
+
 def run_protocol(seed: int = 0, trials_per_socket: int = 15, *, teachers: Iterable[int] = tuple(range(1, 11)),
                  time_limit: float = 120.0, n_jobs: int = 1, env_options: dict | None = None,
-                 overrides: dict[int, dict] | None = None, blocks: Iterable[int] = (1, 2)) -> DemoSet:
+                 overrides: dict[int, dict] | None = None, blocks: Iterable[int] = (1, 2),
+                 trials: Iterable[int] | None = None) -> DemoSet:
     """The demonstration protocol of §4.3.1 with the simulated teachers.
 
     Parameters
@@ -1035,14 +1095,16 @@ def run_protocol(seed: int = 0, trials_per_socket: int = 15, *, teachers: Iterab
     time_limit : float
         Seconds before a trial is abandoned (then ``success`` is False).
     n_jobs : int
-        joblib worker processes (one task per teacher and socket block).
+        joblib worker processes (tasks of a few trials of one teacher, the slowest teachers first).
     env_options : dict, optional
         Extra :class:`~pbdpomdp.envs.search.SearchConfig` fields (noise levels ...).
     overrides : dict, optional
         Per-teacher profile changes, ``{teacher: {field: value}}``.
     blocks : iterable of int
-        Which socket blocks to run (1: the first socket, 2: the other); a part of the protocol gives
-        the same demonstrations as the whole one.
+        Which socket blocks to run (1: the first socket, 2: the other).
+    trials : iterable of int, optional
+        Which trials (numbers 1..2 × trials_per_socket in session order) to run; default all. A part
+        of the protocol gives the same demonstrations as the whole one.
 
     Returns
     -------
@@ -1059,13 +1121,19 @@ def run_protocol(seed: int = 0, trials_per_socket: int = 15, *, teachers: Iterab
     blocks = tuple(int(b) for b in blocks)
     if not blocks or any(b not in (1, 2) for b in blocks):
         raise ValueError(f"blocks must be among (1, 2), got {blocks}")
-    schedule = [s for s in protocol_schedule(trials_per_socket, teachers) if s.block in blocks]
+    wanted = None if trials is None else {int(k) for k in trials}
+    schedule = [s for s in protocol_schedule(trials_per_socket, teachers)
+                if s.block in blocks and (wanted is None or s.trial in wanted)]
+    if not schedule:
+        raise ValueError(f"no trial of the protocol is selected (blocks {blocks}, trials {sorted(wanted or [])})")
     tasks: list[list[TrialSpec]] = []
     for spec in schedule:
-        if tasks and (tasks[-1][0].teacher, tasks[-1][0].block) == (spec.teacher, spec.block):
-            tasks[-1].append(spec)
+        last = tasks[-1] if tasks else None
+        if last and (last[0].teacher, last[0].block) == (spec.teacher, spec.block) and len(last) < _CHUNK:
+            last.append(spec)
         else:
             tasks.append([spec])
+    tasks.sort(key=lambda task: task[0].teacher not in WORST)  # the slowest first: the workers end together
     arguments = [(int(seed), task, float(time_limit), env_options, overrides.get(task[0].teacher)) for task in tasks]
     if n_jobs == 1:
         results = [_run_teacher(*a) for a in arguments]
@@ -1073,7 +1141,8 @@ def run_protocol(seed: int = 0, trials_per_socket: int = 15, *, teachers: Iterab
         from joblib import Parallel, delayed
 
         results = Parallel(n_jobs=n_jobs)(delayed(_run_teacher)(*a) for a in arguments)
-    demos = [demo for chunk in results for demo in chunk]
+    done = {(d.meta["teacher"], d.meta["trial"]): d for chunk in results for d in chunk}
+    demos = [done[(s.teacher, s.trial)] for s in schedule]
     meta = {
         "protocol": "pbdpomdp.envs.teachers.run_protocol", "seed": int(seed),
         "trials_per_socket": int(trials_per_socket), "teachers": sorted({s.teacher for s in schedule}),

@@ -56,6 +56,7 @@ THESIS = {
     "anova_socket": "F = 13.9, p = 0.000232: socket A takes about 4 s longer than socket B",
 }
 _LABELS = {("A", "A"): "A", ("A", "B"): "A*", ("B", "B"): "B", ("B", "A"): "B*"}
+_CHUNK = 3  # trials per task
 
 
 @dataclass(frozen=True)
@@ -148,11 +149,11 @@ def trial_statistics(demo: Demonstration) -> dict:
 
 
 def _task(params: dict, rng: np.random.Generator) -> dict:
-    """One (teacher, socket block) of the protocol: the statistics of its trials (JSON-able)."""
+    """A few trials of one teacher: their statistics (JSON-able). Seeded by the protocol, not ``rng``."""
     from pbdpomdp.envs.teachers import run_protocol
 
     demos = run_protocol(params["seed"], params["trials_per_socket"], teachers=[params["teacher"]],
-                         time_limit=params["time_limit"], n_jobs=1, blocks=[params["block"]])
+                         time_limit=params["time_limit"], n_jobs=1, trials=params["trials"])
     return {"trials": [trial_statistics(d) for d in demos]}
 
 
@@ -448,13 +449,18 @@ def save_figure(results: Results, path: str | Path) -> Path:
 
 # -- entry points ----------------------------------------------------------------------------------
 def run(config: Config = Config(), runner: Runner | None = None) -> Results:
-    """Simulate the protocol (one task per teacher and socket block, resumable through ``runner``'s store)
+    """Simulate the protocol (tasks of three trials of one teacher, resumable through ``runner``'s store)
     and compute the statistics."""
+    from pbdpomdp.envs.teachers import WORST
+
     runner = runner or Runner()
-    tasks = [Task(("teachers", f"t{t:02d}", f"block{b}"), _task,
-                  {"seed": config.seed, "trials_per_socket": config.trials_per_socket, "teacher": t, "block": b,
+    n = 2 * config.trials_per_socket
+    chunks = [list(range(k, min(k + _CHUNK, n + 1))) for k in range(1, n + 1, _CHUNK)]
+    teachers = sorted(config.teachers, key=lambda t: t not in WORST)  # the slowest first
+    tasks = [Task(("teachers", f"t{t:02d}", f"trials{c[0]:02d}-{c[-1]:02d}"), _task,
+                  {"seed": config.seed, "trials_per_socket": config.trials_per_socket, "teacher": t, "trials": c,
                    "time_limit": config.time_limit})
-             for t in config.teachers for b in (1, 2)]
+             for t in teachers for c in chunks]
     runner.open_store("teachers", config.to_json())
     results = runner.run(tasks, config.seed)
     trials = [row for key in sorted(results) for row in results[key]["trials"]]
