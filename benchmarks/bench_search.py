@@ -11,7 +11,11 @@ the socket (so most steps are in contact, the expensive case):
   ``World.contact_feature``, ``World.socket_contact``, ``World.is_connected`` and
   ``feature_from_wrench`` — i.e. what the world would cost without the kernels.
 
-Run: ``/work/venv/bin/python benchmarks/bench_search.py [--steps 20000]``.
+With ``--teachers`` it also times simulated teachers (their two point-mass filters and strategy on top of
+the world) over a few trials, per step, and ``--protocol N`` runs the §4.3.1 protocol with N trials per
+socket on two workers and prints its wall time.
+
+Run: ``/work/venv/bin/python benchmarks/bench_search.py [--steps 20000] [--teachers] [--protocol 15]``.
 """
 from __future__ import annotations
 
@@ -73,9 +77,32 @@ def time_world_queries(n: int) -> float:
     return (time.perf_counter() - start) / n
 
 
+def time_teachers(trials: int = 3) -> tuple[float, int]:
+    """Seconds per step of teachers 1, 6, 7, 9 on sockets A and B (caches warmed first), and the steps."""
+    import logging
+
+    from pbdpomdp.envs.teachers import TrialSpec, make_teacher, run_trial
+
+    logging.disable(logging.WARNING)
+    teachers = [make_teacher(t) for t in (1, 6, 7, 9)]
+    for teacher in teachers:  # warm the filters' likelihood tables of both worlds
+        for socket in "AB":
+            run_trial(teacher, TrialSpec(teacher.profile.teacher, "A", socket, 1, 1), np.random.SeedSequence(99),
+                      time_limit=3.0)
+    steps, start = 0, time.perf_counter()
+    for teacher in teachers:
+        for k in range(trials):
+            spec = TrialSpec(teacher.profile.teacher, "A", "AB"[k % 2], k + 1, 1)
+            steps += len(run_trial(teacher, spec, np.random.SeedSequence(0, spawn_key=(spec.teacher, k)),
+                                   time_limit=120.0))
+    return (time.perf_counter() - start) / steps, steps
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20_000)
+    parser.add_argument("--teachers", action="store_true", help="also time simulated teachers")
+    parser.add_argument("--protocol", type=int, default=0, metavar="N", help="also run the protocol, N trials/socket")
     args = parser.parse_args()
     env_cost = time_env(args.steps)
     kernel_cost = time_kernel(args.steps)
@@ -86,6 +113,16 @@ def main() -> None:
     print(f"{'World queries (peer)':<28}{peer_cost * 1e6:>10.1f}")
     print(f"speed-up of env.step over the World-query step: {peer_cost / env_cost:.0f}x")
     print(f"1000 searches x 2000 steps: {env_cost * 2e6:.0f} s of world time on one core")
+    if args.teachers:
+        cost, steps = time_teachers()
+        print(f"{'teacher + world (ours)':<28}{cost * 1e6:>10.1f}   ({steps} steps, 12 trials)")
+    if args.protocol:
+        from pbdpomdp.envs.teachers import run_protocol
+
+        start = time.perf_counter()
+        demos = run_protocol(0, args.protocol, n_jobs=2)
+        print(f"protocol, {len(demos)} trials ({demos.total_samples} samples) on 2 workers: "
+              f"{time.perf_counter() - start:.1f} s")
 
 
 if __name__ == "__main__":

@@ -13,9 +13,16 @@ velocity (proprioception, not the motion capture)
 
 with its own motion noise q in the filter (σ² = q ‖Δx‖, :class:`~pbdpomdp.estimation.MotionModel`),
 which may be mis-specified (q below the true proprioceptive error makes an over-confident teacher).
-Two filters: a coarse one over the whole task space (1 cm grid) for the search, and a fine one (2.5 mm)
-over the socket's neighbourhood, started from the coarse posterior once the teacher believes it is at
-the socket, to localise the holes.
+Two filters: a coarse one over the whole task space (1 cm grid reaching back to the wall's back face,
+:func:`coarse_grid`, so that a plug slid past an edge of the wall can feel its side) for the search,
+and a fine one (2.5 mm, :func:`fine_grid`) over the socket's neighbourhood, started from the coarse
+posterior once the teacher believes it touches the socket (half of the coarse mass there); while it
+runs the coarse one rests, and restarts from the fine belief's 2-sigma box if the teacher leaves. The
+velocity is fed in batches of 0.16 s (a changed feature flushes at once). Two pieces of human
+reasoning sit between the senses and the filters: an edge felt while pressing on the wall where the
+belief expected none can only be the socket (the coarse belief restarts over the socket's
+surroundings), and a reading the grid cannot produce (two edges in a corner narrower than a cell) is
+taken for one of its two edges.
 
 Strategies (§4.6, Fig. 4.9, 4.13, 4.17): every teacher walks its hand to the wall, then localises on
 it — sliding to the top edge, a side or bottom edge or a corner (felt by losing contact when the plug
@@ -23,8 +30,12 @@ slides off, or by the edge's reaction), spiralling or wandering — until its be
 in y and z is below its ``confidence``; then it heads for the socket, sliding along the wall at the
 socket's height into the socket's side, or lifting off and "jumping" toward the believed socket and
 pressing down. Once on the socket it climbs onto its face, feels its features (socket A's ring, socket
-B's funnel, the face's edges) until the fine belief is within ``precision``, moves to the believed hole
-position and pushes, wiggling (a growing circle) and re-localising on failure. Proficiency differs
+B's funnel, the face's edges) until the fine belief is within twice ``precision`` (or it is at the
+holes' depth with a looser belief), moves to the believed hole position (hopping over the ring) and
+pushes, wiggling (a growing circle); after a failure it feels again, after 12 s without progress it
+lifts off and comes down again in front of the socket (Fig. 4.17), after 40 s it searches again.
+Guidance uses the most likely position, or on the socket the mean once the belief is unimodal-looking
+(spread below 5 mm). Proficiency differs
 (speeds, perception, confidence, hesitation pauses, tremor); teachers #5 and #7 are the two worst, as
 in the thesis (#5 localises at the top edge and jumps far back from the wall, Fig. 4.17, 4.19).
 
@@ -888,41 +899,37 @@ class Teacher:
             failures += 1
             just_failed = True
 
-    def _reposition(self, speed: float) -> Generator:
-        """Lift off the socket, move to in front of its believed centre, and press down onto it again."""
-        x = float(self._believed(fine=True)[0])
+    def _lift(self, height: float, speed: float) -> Generator:
+        """Move the hand ``height`` m away from the wall (perceived)."""
         lifted = self.perception.odometry[0]
-        while self.perception.odometry[0] - lifted < self._socket_top + 0.015 - x:
-            yield self._command(2.0 * speed, np.zeros(2), 0.2 * speed)
+        while self.perception.odometry[0] - lifted < height:
+            yield self._command(speed, np.zeros(2), 0.1 * speed)
+
+    def _over_to(self, goal: np.ndarray, speed: float, timeout: float = 4.0) -> Generator:
+        """Off the surface, move to the believed ``goal`` (y, z) (dead reckoning from the belief at the
+        start), lifting 5 mm more whenever an edge is in the way; then press down."""
         here = self._believed_yz(fine=True) - self.perception.odometry[1:]
-        goal = self._socket_yz + self.rng.normal(0.0, 0.005, 2)
-        for _ in range(int(4.0 / self.dt)):
+        for _ in range(int(timeout / self.dt)):
             delta = goal - (here + self.perception.odometry[1:])
             if np.linalg.norm(delta) < 0.002:
                 break
-            yield self._command(0.0, _unit(delta) * 2.0 * speed, speed)
-        yield from self._press_down(np.zeros(2), 2.0 * speed)
+            if self._edge_against(delta):  # still below the top of what is in the way
+                yield from self._lift(0.005, speed)
+            yield self._command(0.0, _unit(delta) * speed, speed)
+        yield from self._press_down(np.zeros(2), speed)
+
+    def _reposition(self, speed: float) -> Generator:
+        """Lift off the socket, move to in front of its believed centre, and press down onto it again."""
+        yield from self._lift(self._socket_top + 0.015 - float(self._believed(fine=True)[0]), 2.0 * speed)
+        yield from self._over_to(self._socket_yz + self.rng.normal(0.0, 0.005, 2), 2.0 * speed)
 
     def _climb(self, speed: float) -> Generator:
-        """From the wall beside the socket onto its face: lift over it, move in, press down."""
-        lifted = self.perception.odometry[0]
-        while self.perception.odometry[0] - lifted < self._socket_top + 0.008:
-            yield self._command(2.0 * speed, np.zeros(2), 0.2 * speed)
+        """From the wall beside the socket onto its face: lift over it, move 2.5 cm in, press down."""
+        yield from self._lift(self._socket_top + 0.008, 2.0 * speed)
         here = self._believed_yz(fine=True)
-        inward = _unit(self._socket_yz - here)
-        target = here + inward * min(0.025, float(np.linalg.norm(self._socket_yz - here)))
-        start = self.perception.odometry[1:].copy()
-        for _ in range(int(5.0 / self.dt)):
-            moved = self.perception.odometry[1:] - start
-            delta = target - (here + moved)
-            if np.linalg.norm(delta) < 0.002:
-                break
-            if self._edge_against(delta):  # still below the face: lift more
-                lifted = self.perception.odometry[0]
-                while self.perception.odometry[0] - lifted < 0.005:
-                    yield np.array([2.0 * speed, 0.0, 0.0])
-            yield self._command(0.0, _unit(delta) * 2 * speed, speed)
-        yield from self._press_down(np.zeros(2), 2.0 * speed)
+        inward = self._socket_yz - here
+        yield from self._over_to(here + _unit(inward) * min(0.025, float(np.linalg.norm(inward))), 2.0 * speed,
+                                 timeout=5.0)
 
     def _feel(self, spread: np.ndarray, speed: float) -> Generator:
         """Slide across the socket toward its believed centre and 3 cm past it, to feel a feature: from
@@ -975,19 +982,11 @@ class Teacher:
     def _hop(self, speed: float, target: np.ndarray) -> Generator:
         """Lift over an edge in the way (6 mm; beside the socket, over its face), move over toward
         ``target`` (up to 3 cm), press down."""
-        rise = max(0.006, self._socket_top + 0.006 - float(self._believed(fine=True)[0]))
-        lifted = self.perception.odometry[0]
-        while self.perception.odometry[0] - lifted < rise:
-            yield self._command(2.0 * speed, np.zeros(2), 0.1 * speed)
-        here = self._believed_yz(fine=True) - self.perception.odometry[1:]
-        start = self.perception.odometry[1:].copy()
-        goal = here + start + _unit(target - here - start) * min(0.03, float(np.linalg.norm(target - here - start)))
-        for _ in range(int(4.0 / self.dt)):
-            delta = goal - (here + self.perception.odometry[1:])
-            if np.linalg.norm(delta) < 0.002:
-                break
-            yield self._command(0.0, _unit(delta) * 1.5 * speed, speed)
-        yield from self._press_down(np.zeros(2), 2.0 * speed)
+        yield from self._lift(max(0.006, self._socket_top + 0.006 - float(self._believed(fine=True)[0])),
+                              2.0 * speed)
+        here = self._believed_yz(fine=True)
+        toward = np.asarray(target) - here
+        yield from self._over_to(here + _unit(toward) * min(0.03, float(np.linalg.norm(toward))), 1.5 * speed)
 
 
 # -- trials and the protocol -------------------------------------------------------------------
@@ -1080,7 +1079,8 @@ _CHUNK = 3  # trials of one teacher per worker task
 def run_protocol(seed: int = 0, trials_per_socket: int = 15, *, teachers: Iterable[int] = tuple(range(1, 11)),
                  time_limit: float = 120.0, n_jobs: int = 1, env_options: dict | None = None,
                  overrides: dict[int, dict] | None = None, blocks: Iterable[int] = (1, 2),
-                 trials: Iterable[int] | None = None) -> DemoSet:
+                 trial_numbers: Iterable[int] | None = None,
+                 progress: Callable[[int], Any] | None = None) -> DemoSet:
     """The demonstration protocol of §4.3.1 with the simulated teachers.
 
     Parameters
@@ -1102,9 +1102,11 @@ def run_protocol(seed: int = 0, trials_per_socket: int = 15, *, teachers: Iterab
         Per-teacher profile changes, ``{teacher: {field: value}}``.
     blocks : iterable of int
         Which socket blocks to run (1: the first socket, 2: the other).
-    trials : iterable of int, optional
+    trial_numbers : iterable of int, optional
         Which trials (numbers 1..2 × trials_per_socket in session order) to run; default all. A part
         of the protocol gives the same demonstrations as the whole one.
+    progress : callable, optional
+        Called with the number of trials just finished (e.g. a tqdm bar's ``update``).
 
     Returns
     -------
@@ -1121,7 +1123,7 @@ def run_protocol(seed: int = 0, trials_per_socket: int = 15, *, teachers: Iterab
     blocks = tuple(int(b) for b in blocks)
     if not blocks or any(b not in (1, 2) for b in blocks):
         raise ValueError(f"blocks must be among (1, 2), got {blocks}")
-    wanted = None if trials is None else {int(k) for k in trials}
+    wanted = None if trial_numbers is None else {int(k) for k in trial_numbers}
     schedule = [s for s in protocol_schedule(trials_per_socket, teachers)
                 if s.block in blocks and (wanted is None or s.trial in wanted)]
     if not schedule:
@@ -1136,12 +1138,16 @@ def run_protocol(seed: int = 0, trials_per_socket: int = 15, *, teachers: Iterab
     tasks.sort(key=lambda task: task[0].teacher not in WORST)  # the slowest first: the workers end together
     arguments = [(int(seed), task, float(time_limit), env_options, overrides.get(task[0].teacher)) for task in tasks]
     if n_jobs == 1:
-        results = [_run_teacher(*a) for a in arguments]
+        results = (_run_teacher(*a) for a in arguments)
     else:
         from joblib import Parallel, delayed
 
-        results = Parallel(n_jobs=n_jobs)(delayed(_run_teacher)(*a) for a in arguments)
-    done = {(d.meta["teacher"], d.meta["trial"]): d for chunk in results for d in chunk}
+        results = Parallel(n_jobs=n_jobs, return_as="generator_unordered")(delayed(_run_teacher)(*a) for a in arguments)
+    done = {}
+    for chunk in results:
+        done.update({(d.meta["teacher"], d.meta["trial"]): d for d in chunk})
+        if progress is not None:
+            progress(len(chunk))
     demos = [done[(s.teacher, s.trial)] for s in schedule]
     meta = {
         "protocol": "pbdpomdp.envs.teachers.run_protocol", "seed": int(seed),

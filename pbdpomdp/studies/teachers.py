@@ -153,7 +153,7 @@ def _task(params: dict, rng: np.random.Generator) -> dict:
     from pbdpomdp.envs.teachers import run_protocol
 
     demos = run_protocol(params["seed"], params["trials_per_socket"], teachers=[params["teacher"]],
-                         time_limit=params["time_limit"], n_jobs=1, trials=params["trials"])
+                         time_limit=params["time_limit"], n_jobs=1, trial_numbers=params["trials"])
     return {"trials": [trial_statistics(d) for d in demos]}
 
 

@@ -161,3 +161,15 @@ def test_teacher_accepts_a_moved_socket_and_rejects_bad_arguments():
         teacher.reset(world, 0)
     with pytest.raises(ValueError, match="profile"):
         Teacher("fast")
+
+
+def test_a_part_of_the_protocol_is_the_same_as_the_whole_and_progress_is_reported():
+    counted = []
+    whole = run_protocol(seed=2, trials_per_socket=1, teachers=[8], time_limit=10.0, progress=counted.append)
+    part = run_protocol(seed=2, trials_per_socket=1, teachers=[8], time_limit=10.0, trial_numbers=[2])
+    assert sum(counted) == 2 and len(part) == 1
+    assert part[0] == whole[1] and part[0].meta["trial"] == 2 and part[0].meta["block"] == 2
+    with pytest.raises(ValueError, match="no trial"):
+        run_protocol(seed=2, trials_per_socket=1, teachers=[8], trial_numbers=[5])
+    with pytest.raises(ValueError, match="blocks"):
+        run_protocol(seed=2, trials_per_socket=1, teachers=[8], blocks=[3])
