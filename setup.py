@@ -26,6 +26,8 @@ setup(
         "filterpy>=1.4.5",
         "scikit-learn>=1.4",
         "rosbags>=0.11,<0.12",
+        # the environments' dm_env API (TimeStep, specs); also installed by dm-control
+        "dm-env>=1.6",
         # plots of studies and benchmarks (figures are PNG files, ARCHITECTURE house rule 9)
         "matplotlib>=3.8",
         # parallel rollouts locally (joblib) and on a cluster (dask.distributed)
