@@ -343,6 +343,13 @@ def peers(world: World, label: str, resolution: float, steps: int, ours: dict, s
 # -- verdicts --------------------------------------------------------------------------------------
 METRICS = (("map_error_median_m", "median MAP error"), ("nll_median", "median NLL"),
            ("map_error_mean_m", "mean MAP error"), ("map_error_after_edge_median_m", "MAP error after the edge"))
+#: Differences below these count as ties in the verdicts (metres for MAP errors, nats for the NLL).
+TIES = {"map_error_median_m": 1e-3, "nll_median": 0.01, "map_error_mean_m": 1e-3, "map_error_after_edge_median_m": 1e-3}
+
+
+def _value(row: dict, key: str) -> float:
+    value = row[key]
+    return np.inf if value is None else float(value)  # null in JSON is an infinite NLL
 
 
 def equal_time_verdicts(results: list[dict]) -> list[dict]:
@@ -350,7 +357,8 @@ def equal_time_verdicts(results: list[dict]) -> list[dict]:
 
     "Best" is the lowest median MAP error (then median NLL). The verdict — the issue's criterion — is on
     the median MAP error and the median NLL; the mean MAP error and the MAP error after the first edge
-    contact are compared too, as secondary evidence.
+    contact are compared too, as secondary evidence. The PMF is "no worse" on a metric when it is lower,
+    or higher by less than :data:`TIES` (1 mm, 0.01 nats).
     """
     out = []
     pmfs = [r for r in results if r["filter"] != "particle"]
@@ -359,8 +367,8 @@ def equal_time_verdicts(results: list[dict]) -> list[dict]:
         if not cheaper:
             out.append({"particle": pf["label"], "pmf": None, "verdict": "no PMF configuration is as fast"})
             continue
-        best = min(cheaper, key=lambda r: (r["map_error_median_m"], r["nll_median"]))
-        no_worse = {key: bool(best[key] <= pf[key]) for key, _ in METRICS}
+        best = min(cheaper, key=lambda r: (_value(r, "map_error_median_m"), _value(r, "nll_median")))
+        no_worse = {key: bool(_value(best, key) <= _value(pf, key) + TIES[key]) for key, _ in METRICS}
         worse = [name for key, name in METRICS[:2] if not no_worse[key]]
         also = [name for key, name in METRICS[2:] if not no_worse[key]]
         verdict = "PMF no worse" if not worse else "PMF WORSE on " + " and ".join(worse)
@@ -595,7 +603,8 @@ def format_table(figures: dict) -> str:
               "ours full = one full shift + diffusion + update of the whole grid",
               "* Stone Soup PointMassPredictor: predict step only, with its own linear-Gaussian transition model "
               "(3 x RandomWalk, our per-step variance) on its own grid of as many points (odd counts per axis)",
-              "", "at equal time per step (PMF configurations with a mean step time <= the particle filter's):"]
+              "", "at equal time per step (the best PMF configuration with a mean step time <= the particle filter's; "
+              "ties within 1 mm / 0.01 nats count as no worse):"]
     for v in figures["equal_time"]:
         lines.append(f"  {v['particle']:<14} vs {v['pmf'] or '-':<16} {v['verdict']}")
         if v["pmf"] is not None:
