@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import inspect
 import json
 from pathlib import Path
 
@@ -20,7 +21,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     module = importlib.import_module(f"pbdpomdp.benchmarks.{BENCHMARKS[args.name]}")
-    figures = module.run(quick=args.quick, progress=True)
+    options = {}
+    if args.json is not None and "out_dir" in inspect.signature(module.run).parameters:
+        options["out_dir"] = args.json.parent  # plots next to the JSON
+    figures = module.run(quick=args.quick, progress=True, **options)
     print(module.format_table(figures))
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
