@@ -36,6 +36,15 @@ plug form the "human" column (Fig. 4.25, by group: A started with socket A, B wi
 A simulation that goes unstable (``env.failed``) is marked failed, left out of every result and
 counted in the report.
 
+Choices of this study (all in :class:`ConnectionSettings`). The robot first presses the plug onto
+the wall for ``settle_time`` (it starts on the wall, as in Fig. 4.24; the environment tares its
+sensor in free space). The filter's contact band is 4.5 mm, not half a cell: the world model's pins
+are points, the robot's are 2 mm in radius, and with the default band the first touch of the
+socket's side went unexplained and the filter restarted elsewhere. The policy layer's stop is at
+12 N instead of 8 N: at 8 N it commands nothing while the robot's impedance reference stays inside
+the obstacle, so the plug stays jammed above 8 N for good (the robot itself still drops the lateral
+push and the rotation above 8 N). Physics at 2 ms (five steps per control step) halves the cost.
+
 Findings of §4.6.5 tested (one-sided Mann-Whitney U, :func:`~pbdpomdp.studies.stats.directional_finding`;
 variance by the Brown-Forsythe / Levene test): socket A — Greedy and Q-EM travel less than GMM,
 Q-EM's distances vary less than Greedy's; socket B — Greedy travels the least; socket C — GMM and
