@@ -23,7 +23,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("demo", help="teachers -> ROS bags -> import -> GMM/Q-EM -> Experiment 1")
     parser.add_argument("--out", type=Path, default=Path("pbdpomdp-demo"), metavar="DIR",
                         help="output folder (default ./pbdpomdp-demo)")
-    parser.add_argument("--quick", action="store_true", help="a tiny run (under a minute)")
+    parser.add_argument("--quick", action="store_true", help="a tiny smoke run (about 2 minutes, numba compilation included)")
     parser.add_argument("--seed", type=int, default=0, help="root seed")
     parser.add_argument("--workers", type=int, default=2, metavar="N", help="worker processes")
     parser.set_defaults(func=run)
