@@ -22,7 +22,7 @@ from pbdpomdp.policy.learn import learn_policy
 from pbdpomdp.studies import exp1
 from pbdpomdp.studies.results import SearchResults, SearchStudyConfig
 from pbdpomdp.studies.runner import Runner, Task
-from pbdpomdp.studies.search import (RolloutSettings, baseline_policies, distances, learned_policies,
+from pbdpomdp.studies.search import (successes, RolloutSettings, baseline_policies, distances, learned_policies,
                                      run_conditions, search_rollout, study_learn_config, teacher_demonstrations)
 from pbdpomdp.studies.stats import ALPHA, Finding, directional_finding
 from pbdpomdp.world import World
@@ -87,11 +87,12 @@ def findings(grouped: dict, worst: list[int]) -> list[Finding]:
     out = []
     for condition, by_policy in grouped.items():
         d = {p: distances(r) for p, r in by_policy.items()}
+        s = {p: successes(r) for p, r in by_policy.items()}
         for teacher in worst:
             g, q = f"GMM #{teacher}", f"Q-EM #{teacher}"
             if {g, q} <= set(d):
                 out.append(directional_finding(STUDY, f"{condition}: Q-EM of teacher #{teacher} travels less than "
-                                               f"GMM of teacher #{teacher}", "§4.6.3, Fig. 4.20", d[q], d[g], (q, g)))
+                                               f"GMM of teacher #{teacher}", "§4.6.3, Fig. 4.20", d[q], d[g], (q, g), success=(s[q], s[g])))
         if {"Q-Greedy", "Greedy"} <= set(d):
             from scipy import stats
 

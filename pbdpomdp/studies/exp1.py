@@ -18,7 +18,7 @@ from scipy import stats
 from pbdpomdp.studies import figures
 from pbdpomdp.studies.results import SearchResults, SearchStudyConfig
 from pbdpomdp.studies.runner import Runner
-from pbdpomdp.studies.search import (Condition, baseline_policies, distances, learned_policies, run_conditions,
+from pbdpomdp.studies.search import (successes, Condition, baseline_policies, distances, learned_policies, run_conditions,
                                      start)
 from pbdpomdp.studies.stats import ALPHA, Finding, directional_finding
 from pbdpomdp.world import World
@@ -79,16 +79,17 @@ def findings(grouped: dict, study: str = STUDY) -> list[Finding]:
     out = []
     for condition, by_policy in grouped.items():
         d = {p: distances(r) for p, r in by_policy.items()}
+        s = {p: successes(r) for p, r in by_policy.items()}
         if {"GMM", "Q-EM"} <= set(d):
             out.append(directional_finding(study, f"{condition}: Q-EM travels less than GMM",
-                                           "§4.6.2, Fig. 4.15a", d["Q-EM"], d["GMM"], ("Q-EM", "GMM")))
+                                           "§4.6.2, Fig. 4.15a", d["Q-EM"], d["GMM"], ("Q-EM", "GMM"), success=(s["Q-EM"], s["GMM"])))
         if condition == "Center" and {"Q-EM", "Greedy"} <= set(d):
             out.append(directional_finding(study, "Center: Q-EM travels less than Greedy",
-                                           "§4.6.2", d["Q-EM"], d["Greedy"], ("Q-EM", "Greedy")))
+                                           "§4.6.2", d["Q-EM"], d["Greedy"], ("Q-EM", "Greedy"), success=(s["Q-EM"], s["Greedy"])))
         if condition in ("Left", "Right") and {"GMM", "Q-EM", "Greedy"} <= set(d):
             for p in ("GMM", "Q-EM"):
                 out.append(directional_finding(study, f"{condition}: {p} travels less than Greedy",
-                                               "§4.6.2", d[p], d["Greedy"], (p, "Greedy")))
+                                               "§4.6.2", d[p], d["Greedy"], (p, "Greedy"), success=(s[p], s["Greedy"])))
     return out + first_contact_findings(grouped, study=study)
 
 

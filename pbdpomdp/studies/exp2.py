@@ -13,7 +13,7 @@ from typing import Any
 from pbdpomdp.studies import exp1
 from pbdpomdp.studies.results import SearchResults, SearchStudyConfig
 from pbdpomdp.studies.runner import Runner
-from pbdpomdp.studies.search import Condition, distances, run_conditions, start
+from pbdpomdp.studies.search import successes, Condition, distances, run_conditions, start
 from pbdpomdp.studies.stats import Finding, directional_finding
 from pbdpomdp.world import World
 
@@ -38,9 +38,10 @@ def findings(grouped: dict) -> list[Finding]:
     out = []
     for case, by_policy in grouped.items():
         d = {p: distances(r) for p, r in by_policy.items()}
+        s = {p: successes(r) for p, r in by_policy.items()}
         if {"GMM", "Q-EM"} <= set(d):
             out.append(directional_finding(STUDY, f"{case}: Q-EM travels less than GMM", "§4.6.2, Fig. 4.15b",
-                                           d["Q-EM"], d["GMM"], ("Q-EM", "GMM")))
+                                           d["Q-EM"], d["GMM"], ("Q-EM", "GMM"), success=(s["Q-EM"], s["GMM"])))
     if {"Case 1", "Case 2"} <= set(grouped) and "Q-EM" in grouped["Case 1"] and "Q-EM" in grouped["Case 2"]:
         out.append(directional_finding(STUDY, "Q-EM travels less in Case 2 (true start at an edge) than in Case 1",
                                        "§4.6.2", distances(grouped["Case 2"]["Q-EM"]),

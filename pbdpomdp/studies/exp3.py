@@ -17,7 +17,7 @@ import numpy as np
 from pbdpomdp.studies import exp1, figures
 from pbdpomdp.studies.results import SearchResults, SearchStudyConfig
 from pbdpomdp.studies.runner import Runner
-from pbdpomdp.studies.search import (START_BOX, Condition, RolloutSettings, distances, run_conditions,
+from pbdpomdp.studies.search import (successes, START_BOX, Condition, RolloutSettings, distances, run_conditions,
                                      teacher_demonstrations)
 from pbdpomdp.studies.stats import Finding, directional_finding
 from pbdpomdp.world import World
@@ -72,10 +72,11 @@ def _regroup(grouped: dict) -> dict:
 
 def findings(grouped: dict, teachers: dict[str, np.ndarray]) -> list[Finding]:
     d = {p: distances(r) for p, r in grouped["Grid"].items()}
+    s = {p: successes(r) for p, r in grouped["Grid"].items()}
     out = []
     if {"GMM", "Q-EM"} <= set(d):
         out.append(directional_finding(STUDY, "Q-EM travels less than GMM", "§4.6.2, Fig. 4.16",
-                                       d["Q-EM"], d["GMM"], ("Q-EM", "GMM")))
+                                       d["Q-EM"], d["GMM"], ("Q-EM", "GMM"), success=(s["Q-EM"], s["GMM"])))
     if teachers:
         humans = np.concatenate(list(teachers.values()))
         for policy in ("GMM", "Q-EM", "Greedy"):

@@ -14,7 +14,7 @@ from typing import Any
 from pbdpomdp.studies import exp1
 from pbdpomdp.studies.results import SearchResults, SearchStudyConfig
 from pbdpomdp.studies.runner import Runner
-from pbdpomdp.studies.search import Condition, distances, run_conditions, start
+from pbdpomdp.studies.search import successes, Condition, distances, run_conditions, start
 from pbdpomdp.studies.stats import Finding, directional_finding
 from pbdpomdp.world import World
 
@@ -39,15 +39,16 @@ def findings(grouped: dict) -> list[Finding]:
     out = []
     for condition, by_policy in grouped.items():
         d = {p: distances(r) for p, r in by_policy.items()}
+        s = {p: successes(r) for p, r in by_policy.items()}
         if not {"GMM", "Q-EM", "Greedy"} <= set(d):
             continue
         for policy in ("GMM", "Q-EM"):
             if condition in ("Fixed", "Right"):
                 out.append(directional_finding(STUDY, f"{condition}: {policy} travels less than Greedy",
-                                               "§4.6.4, Fig. 4.22", d[policy], d["Greedy"], (policy, "Greedy")))
+                                               "§4.6.4, Fig. 4.22", d[policy], d["Greedy"], (policy, "Greedy"), success=(s[policy], s["Greedy"])))
             elif condition in ("Center", "Left"):
                 out.append(directional_finding(STUDY, f"{condition}: Greedy travels less than {policy}",
-                                               "§4.6.4, §4.7", d["Greedy"], d[policy], ("Greedy", policy)))
+                                               "§4.6.4, §4.7", d["Greedy"], d[policy], ("Greedy", policy), success=(s["Greedy"], s[policy])))
     return out
 
 

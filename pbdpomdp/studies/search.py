@@ -174,6 +174,11 @@ def group_results(results: dict[tuple[str, ...], dict]) -> dict[str, dict[str, l
     return grouped
 
 
+def successes(records: list[dict]) -> np.ndarray:
+    """Whether each rollout reached the socket (N,) bool."""
+    return np.array([bool(r["success"]) for r in records], dtype=bool)
+
+
 def distances(records: list[dict]) -> np.ndarray:
     """Distances travelled (N,) m of a list of rollout results."""
     return np.array([r["distance"] for r in records], dtype=float)

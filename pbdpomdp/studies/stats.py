@@ -85,8 +85,14 @@ class Finding:
 
 
 def directional_finding(study: str, claim: str, source: str, smaller: np.ndarray, larger: np.ndarray,
-                        names: tuple[str, str], alpha: float = ALPHA) -> Finding:
-    """Finding "``names[0]`` travels less than ``names[1]``" tested on the two samples."""
+                        names: tuple[str, str], alpha: float = ALPHA,
+                        success: tuple[np.ndarray, np.ndarray] | None = None) -> Finding:
+    """Finding "``names[0]`` travels less than ``names[1]``" tested on the two samples.
+
+    With ``success`` (the runs that reached the goal, per sample), a significant difference where
+    either side reached the goal in fewer than half of its runs is only "partly" reproduced: those
+    distances are mostly the budget's, censored, and say little about the searches.
+    """
     p = less_than(smaller, larger)
     m_small, m_large = float(np.median(smaller)), float(np.median(larger))
     if m_small < m_large and p < alpha:
@@ -96,4 +102,10 @@ def directional_finding(study: str, claim: str, source: str, smaller: np.ndarray
     else:
         verdict = "not reproduced"
     detail = f"median {names[0]} {m_small:.3f} m vs {names[1]} {m_large:.3f} m (one-sided MWU p = {p:.3g})"
+    if success is not None:
+        rates = [float(np.mean(np.asarray(s, dtype=bool))) for s in success]
+        detail += f"; reached the goal: {names[0]} {rates[0]:.0%}, {names[1]} {rates[1]:.0%}"
+        if min(rates) < 0.5 and verdict == "reproduced":
+            verdict = "partly"
+            detail += " (mostly censored at the budget)"
     return Finding(study, claim, source, verdict, p, detail)

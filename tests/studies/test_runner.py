@@ -96,3 +96,15 @@ def test_statistics():
     rows = pairwise({"a": rng.normal(0, 1, 30), "b": rng.normal(3, 1, 30), "c": rng.normal(0, 1, 30)})
     by_pair = {(r["a"], r["b"]): r for r in rows}
     assert by_pair[("a", "b")]["p_holm"] < 1e-6 and by_pair[("a", "c")]["p_holm"] > 0.05
+
+
+def test_a_difference_of_mostly_failed_searches_is_only_partly_reproduced():
+    from pbdpomdp.studies.stats import directional_finding
+
+    small, large = np.linspace(1.0, 1.2, 20), np.linspace(2.0, 2.2, 20)
+    assert directional_finding("s", "a < b", "§", small, large, ("a", "b")).verdict == "reproduced"
+    ok = np.ones(20, dtype=bool)
+    assert directional_finding("s", "a < b", "§", small, large, ("a", "b"), success=(ok, ok)).verdict == "reproduced"
+    mostly_failed = np.arange(20) < 5
+    censored = directional_finding("s", "a < b", "§", small, large, ("a", "b"), success=(ok, mostly_failed))
+    assert censored.verdict == "partly" and "censored" in censored.detail and "25%" in censored.detail
