@@ -101,7 +101,8 @@ def run(args: argparse.Namespace) -> int:
     for name in STUDIES:
         results, files = run_study(name, quick=args.quick, runs=args.runs, workers=args.workers,
                                    scheduler=args.scheduler, out=base / name)
-        findings.extend(getattr(results, "findings", None) or [])
+        found = getattr(results, "findings", None)
+        findings.extend((found() if callable(found) else found) or [])
         links.append(f"- [{name}]({name}/report.md)")
         print(f"{name}: wrote {len(files)} files; report: {_report(files)}")
     from pbdpomdp.studies.report import write_report

@@ -84,3 +84,14 @@ def test_study_cli_bad_input(capsys, tmp_path):
     assert main(["study", "exp1", "--runs", "-1", "--out", str(tmp_path)]) == 2
     assert "--runs must be positive" in capsys.readouterr().err
     assert main(["study", "exp1", "--quick", "--scheduler", "localhost:1", "--out", str(tmp_path)]) == 2
+
+
+def test_study_all_quick_writes_one_report_with_every_finding(tmp_path, monkeypatch):
+    from pbdpomdp.cli import study as study_cli
+
+    # Two small studies stand for "all" (the full list is exercised by each study's own tests).
+    monkeypatch.setattr(study_cli, "STUDIES", {"toy2d": "pbdpomdp.studies.toy2d", "teachers": "pbdpomdp.studies.teachers"})
+    assert main(["study", "all", "--quick", "--out", str(tmp_path)]) == 0
+    report = (tmp_path / "report.md").read_text()
+    assert "[toy2d](toy2d/report.md)" in report and "[teachers](teachers/report.md)" in report
+    assert "finding(s)" in report
