@@ -15,7 +15,7 @@ import numpy as np
 
 from pbdpomdp.world import Box
 
-__all__ = ["Belief", "Filter", "Grid", "check_velocity", "check_dt", "check_feature"]
+__all__ = ["Belief", "Filter", "Grid", "check_velocity", "check_dt", "check_feature", "check_filter_options"]
 
 
 def _frozen_copy(array: np.ndarray, shape: tuple[int, ...], name: str) -> np.ndarray:
@@ -251,3 +251,18 @@ def check_feature(feature: int) -> int:
     if not 0 <= int(feature) <= 31:
         raise ValueError(f"feature must be in 0..31, got {feature}")
     return int(feature)
+
+
+def check_filter_options(entropy: str, recover_threshold: float, recovery_std: float,
+                         measurement_length: float | None) -> None:
+    """Validate the options every grid-compressed filter shares (ValueError naming the option)."""
+    from pbdpomdp.estimation.compress import ENTROPY_KINDS
+
+    if entropy not in ENTROPY_KINDS:
+        raise ValueError(f"entropy must be one of {ENTROPY_KINDS}, got {entropy!r}")
+    if not (np.isfinite(recover_threshold) and 0.0 <= recover_threshold < 1.0):
+        raise ValueError(f"recover_threshold must be in [0, 1), got {recover_threshold}")
+    if not (np.isfinite(recovery_std) and recovery_std > 0):
+        raise ValueError(f"recovery_std must be positive, got {recovery_std}")
+    if measurement_length is not None and not (np.isfinite(measurement_length) and measurement_length >= 0):
+        raise ValueError(f"measurement_length must be non-negative, got {measurement_length}")

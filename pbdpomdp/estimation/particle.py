@@ -36,8 +36,8 @@ import numpy as np
 
 from pbdpomdp.estimation import _particle_kernels as PK
 from pbdpomdp.estimation import _resample_kernels as RK
-from pbdpomdp.estimation.base import Belief, Grid, check_dt, check_feature, check_velocity
-from pbdpomdp.estimation.compress import ENTROPY_KINDS, compress
+from pbdpomdp.estimation.base import Belief, Grid, check_dt, check_feature, check_filter_options, check_velocity
+from pbdpomdp.estimation.compress import compress
 from pbdpomdp.estimation.models import ContactLikelihood, MotionModel
 from pbdpomdp.world import PLUG_TIPS, Box, World
 
@@ -142,18 +142,11 @@ class ParticleFilter:
             raise ValueError(f"grid must be a Grid, got {type(grid).__name__}")
         if resampling not in RESAMPLING_SCHEMES:
             raise ValueError(f"resampling must be one of {RESAMPLING_SCHEMES}, got {resampling!r}")
-        if entropy not in ENTROPY_KINDS:
-            raise ValueError(f"entropy must be one of {ENTROPY_KINDS}, got {entropy!r}")
+        check_filter_options(entropy, recover_threshold, recovery_std, measurement_length)
         if not (np.isfinite(ess_threshold) and 0.0 <= ess_threshold <= 1.0):
             raise ValueError(f"ess_threshold must be in [0, 1], got {ess_threshold}")
         if not (np.isfinite(roughening) and roughening >= 0.0):
             raise ValueError(f"roughening must be finite and non-negative, got {roughening}")
-        if not (np.isfinite(recover_threshold) and 0.0 <= recover_threshold < 1.0):
-            raise ValueError(f"recover_threshold must be in [0, 1), got {recover_threshold}")
-        if not (np.isfinite(recovery_std) and recovery_std > 0):
-            raise ValueError(f"recovery_std must be positive, got {recovery_std}")
-        if measurement_length is not None and not (np.isfinite(measurement_length) and measurement_length >= 0):
-            raise ValueError(f"measurement_length must be non-negative, got {measurement_length}")
         self.world = world
         self.n_particles = int(n_particles)
         self.grid = Grid.standard() if grid is None else grid

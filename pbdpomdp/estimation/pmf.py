@@ -36,8 +36,8 @@ import numpy as np
 from scipy import ndimage
 
 from pbdpomdp.estimation import _kernels as K
-from pbdpomdp.estimation.base import Belief, Grid, check_dt, check_feature, check_velocity
-from pbdpomdp.estimation.compress import ENTROPY_KINDS, compress, displaced, full_bbox, hpd_mass
+from pbdpomdp.estimation.base import Belief, Grid, check_dt, check_filter_options, check_feature, check_velocity
+from pbdpomdp.estimation.compress import compress, displaced, full_bbox, hpd_mass
 from pbdpomdp.estimation.models import ContactLikelihood, MotionModel
 from pbdpomdp.world import Box, World
 
@@ -103,16 +103,10 @@ class PointMassFilter:
     ) -> None:
         if not isinstance(world, World):
             raise ValueError(f"world must be a World, got {type(world).__name__}")
-        if entropy not in ENTROPY_KINDS:
-            raise ValueError(f"entropy must be one of {ENTROPY_KINDS}, got {entropy!r}")
-        for name, value in (("active_threshold", active_threshold), ("noise_batch", noise_batch),
-                            ("recover_threshold", recover_threshold)):
+        check_filter_options(entropy, recover_threshold, recovery_std, measurement_length)
+        for name, value in (("active_threshold", active_threshold), ("noise_batch", noise_batch)):
             if not (np.isfinite(value) and 0.0 <= value < 1.0):
                 raise ValueError(f"{name} must be in [0, 1), got {value}")
-        if not (np.isfinite(recovery_std) and recovery_std > 0):
-            raise ValueError(f"recovery_std must be positive, got {recovery_std}")
-        if measurement_length is not None and not (np.isfinite(measurement_length) and measurement_length >= 0):
-            raise ValueError(f"measurement_length must be non-negative, got {measurement_length}")
         self.world = world
         self.grid = Grid.standard() if grid is None else grid
         self.motion = MotionModel() if motion is None else motion
