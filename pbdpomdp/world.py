@@ -21,6 +21,7 @@ contact (pressing along −x) and edge contact felt toward +y, −y, +z, −z. T
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -406,8 +407,45 @@ def feature_probabilities(wrench: np.ndarray) -> np.ndarray:
     return soft[0] if single else soft
 
 
+#: Half-width of the band around a threshold (‖F‖² = 1 N², clipped directed force = c) inside which
+#: :func:`_single_feature_code` leaves the reading to the vector path (well above any rounding there).
+_THRESHOLD_MARGIN = 1e-6
+
+
+def _single_feature_code(wrench: np.ndarray) -> int | None:
+    """h(φ) of ONE wrench (6,) in Python floats; None when a value lies near a threshold.
+
+    Away from the thresholds the code cannot depend on rounding: ‖F‖ ≥ 1 ⟺ ‖F‖² ≥ 1 and
+    sigmoid(a (d − c)) > 0.5 ⟺ d > c (exp(−a (d − c)) is then at least a·margin away from 1), so the
+    bits equal those of :func:`feature_probabilities` exactly; within ``_THRESHOLD_MARGIN`` of one the
+    caller uses the vector path (the same floats as before). Raises ValueError on NaN / inf.
+    """
+    values = wrench.tolist()
+    for v in values:
+        if not math.isfinite(v):
+            raise ValueError("wrench contains NaN or inf")
+    fx, fy, fz = values[0], values[1], values[2]
+    square = fx * fx + fy * fy + fz * fz
+    if abs(square - CONTACT_FORCE * CONTACT_FORCE) <= _THRESHOLD_MARGIN:
+        return None
+    if square < CONTACT_FORCE * CONTACT_FORCE:
+        return 0
+    code = 0
+    for bit, f in ((1, fx), (2, -fy), (4, fy), (8, -fz), (16, fz)):
+        gap = min(max(f, -FORCE_CLIP), FORCE_CLIP) - SIGMOID_CENTRE
+        if abs(gap) <= _THRESHOLD_MARGIN:
+            return None
+        if gap > 0.0:
+            code |= bit
+    return code
+
+
 def feature_from_wrench(wrench: np.ndarray) -> np.ndarray | int:
     """The feature code h(φ) (0..31) of wrench readings φ (6,) or (N, 6): soft bits above 0.5."""
+    if type(wrench) is np.ndarray and wrench.shape == (6,) and wrench.dtype == np.float64:
+        code = _single_feature_code(wrench)  # one reading (the simulators' per-step call): no arrays
+        if code is not None:
+            return code
     bits = feature_probabilities(wrench) > 0.5
     codes = (bits * (1 << np.arange(5))).sum(axis=-1).astype(np.int64)
     return int(codes) if np.ndim(codes) == 0 else codes

@@ -35,6 +35,17 @@ import numpy as np
 
 from ._kernels import impedance_substep, impedance_substep_numpy
 
+try:  # the gufunc behind np.linalg.solve, without its per-call checks (the same LAPACK call, same floats)
+    from numpy.linalg import _umath_linalg as _lapack
+
+    def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        x = _lapack.solve(a, b, signature="dd->d")
+        if not np.isfinite(x).all():  # singular or non-finite: np.linalg.solve's own result or error
+            return np.linalg.solve(a, b)
+        return x
+except (ImportError, AttributeError):  # pragma: no cover - another NumPy layout
+    _solve = np.linalg.solve
+
 __all__ = [
     "ImpedanceGains",
     "HybridForceConfig",
@@ -196,6 +207,7 @@ class TorqueLoop:
         self._damping = np.asarray(self.gains.damping, dtype=float)
         self._posture = np.zeros(nv) if posture is None else np.asarray(posture, dtype=float).copy()
         self.projector_ = np.zeros((nv, nv))
+        self._ridge = 1e-4 * np.eye(6)  # λ² I of the projector
         h = self.hybrid
         alpha = 1.0 - math.exp(-2.0 * math.pi * h.filter_cutoff * model.opt.timestep)
         self._params = np.array([h.target_force, h.contact_force, h.stop_force, h.force_gain,
@@ -240,7 +252,21 @@ class TorqueLoop:
     def update_projector(self) -> None:
         """P = Jᵀ (J Jᵀ + λ² I)⁻¹ J (nv, nv) of the current J (refreshed once per control step)."""
         jac = self.jacobian_
-        self.projector_[:] = jac.T @ np.linalg.solve(jac @ jac.T + 1e-4 * np.eye(6), jac)
+        gram = jac @ jac.T
+        gram += self._ridge
+        self.projector_[:] = jac.T @ _solve(gram, jac)
+
+    def kernel_call(self) -> tuple:
+        """(kernel, arguments) of one :meth:`substep` after its Jacobian update and noise scaling.
+
+        For a caller that runs many substeps in a loop (``kernel(*arguments)``): the arguments are the
+        loop's bound buffers, the scaled sensor noise ``arguments[9]`` is to be filled in place.
+        """
+        return self._kernel, (self.jacobian_, self._qvel, self._qpos, self._bias, self._site_pos, self._site_mat,
+                              self._raw, self.sensor.bias_, self._sensor_mat, self._scaled_noise, self.command,
+                              self._stiffness, self._damping, self._posture, self.projector_, self._params,
+                              self.filtered_, self.reference_position_, self.reference_rotation_, self._flags,
+                              self.tau_, self.wrench_, self.twist_, self.reference_twist_)
 
     def substep(self, data: mujoco.MjData, noise: np.ndarray | None) -> np.ndarray:
         """One loop step for the current state; ``noise`` (6,) standard normal or None.
@@ -253,11 +279,8 @@ class TorqueLoop:
             self._scaled_noise[:] = 0.0
         else:
             np.multiply(self._noise_scale, noise, out=self._scaled_noise)
-        self._kernel(self.jacobian_, self._qvel, self._qpos, self._bias, self._site_pos, self._site_mat,
-                     self._raw, self.sensor.bias_, self._sensor_mat, self._scaled_noise, self.command,
-                     self._stiffness, self._damping, self._posture, self.projector_, self._params,
-                     self.filtered_, self.reference_position_, self.reference_rotation_, self._flags,
-                     self.tau_, self.wrench_, self.twist_, self.reference_twist_)
+        kernel, arguments = self.kernel_call()
+        kernel(*arguments)
         return self.tau_
 
 

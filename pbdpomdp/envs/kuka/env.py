@@ -54,6 +54,20 @@ MAX_SPEED = 0.25  # m/s, bound of the commanded linear velocity
 MAX_ANGULAR_SPEED = 1.0  # rad/s
 _RUNAWAY_SPEED = 3.0  # m/s or rad/s of the plug: the simulation has diverged
 _TARE_STEPS = 30
+# the tips as (axis, offset): each row of PLUG_TIPS has at most one non-zero offset, so a tip of a
+# plug at p with rotation R is p + offset R[:, axis] exactly as p + PLUG_TIPS @ Rᵀ computes it
+_TIPS_ONE_AXIS = all(np.count_nonzero(row) <= 1 for row in PLUG_TIPS)
+_TIP_AXES = tuple((int(np.argmax(row != 0)), float(row[np.argmax(row != 0)])) for row in PLUG_TIPS)
+
+
+def _all_finite(*arrays: np.ndarray) -> bool:
+    """Whether every entry of the small 1-D arrays is finite (no NumPy reduction per array)."""
+    isfinite = math.isfinite
+    for array in arrays:
+        for value in array.tolist():
+            if not isfinite(value):
+                return False
+    return True
 
 
 class SocketPhysics(dm_mujoco.Physics):
@@ -111,18 +125,17 @@ class SocketPhysics(dm_mujoco.Physics):
         plug_body = model.site_bodyid[self._site]
         self._plug_geoms = np.array([g for g in range(model.ngeom) if model.geom_bodyid[g] == plug_body
                                      and model.geom_contype[g]])
-        self._plug_geom_set = set(int(g) for g in self._plug_geoms)
-        self._socket_geoms = np.array([g for g in range(model.ngeom)
-                                       if (model.geom(g).name or "").startswith("socket")])
-        # geom id -> is a plug geom / a socket geom (one lookup per contact instead of np.isin)
-        self._is_plug = np.zeros(model.ngeom, dtype=bool)
-        self._is_plug[self._plug_geoms.astype(int)] = True
-        self._is_socket = np.zeros(model.ngeom, dtype=bool)
-        self._is_socket[self._socket_geoms.astype(int)] = True
+        # the plug's / the socket's geom ids (one set lookup per contact)
+        self._plug_geom_set = frozenset(int(g) for g in self._plug_geoms)
+        self._socket_geom_set = frozenset(g for g in range(model.ngeom)
+                                          if (model.geom(g).name or "").startswith("socket"))
         self._torque_limit = np.abs(model.actuator_ctrlrange[:, 1]).copy() if mode == "arm" else None
         self._ctrl = data.ctrl
         self._applied = data.qfrc_applied
         self._last_good = None
+        self._site_pos = data.site_xpos[self._site]
+        self._site_mat = data.site_xmat[self._site]
+        self._holes = [hole[1:].tolist() for hole in np.asarray(world.holes)]
 
     # -- episode ----------------------------------------------------------------------------------
     def place(self, position: np.ndarray, rotation: np.ndarray | None = None) -> None:
@@ -181,31 +194,44 @@ class SocketPhysics(dm_mujoco.Physics):
         """Advance ``nstep`` 1 ms steps of physics and torque loop; divergence sets ``failure_``."""
         if self.failure_ is not None:
             return
-        data = self.data.ptr
+        model, data = self.model.ptr, self.data.ptr
         loop = self.loop
         noise = self.rng.standard_normal((nstep, 6))
         wrench = self.step_wrench_
         twist = self.step_twist_
         wrench[:] = 0.0
         twist[:] = 0.0
+        # the loop of _substep / TorqueLoop.substep inlined (the same calls on the same buffers)
+        kernel, arguments = loop.kernel_call()
+        scaled, scale = arguments[9], loop._noise_scale
+        phi, step_twist, tau = loop.wrench_, loop.twist_, loop.tau_
+        target = self._ctrl if self._torque_limit is not None else self._applied  # ctrl: clamped by MuJoCo
+        jac_site, step1, step2 = mujoco.mj_jacSite, mujoco.mj_step1, mujoco.mj_step2
+        jacp, jacr, site = loop._jacp, loop._jacr, loop.site_id
         try:
             with self.check_invalid_state():
                 loop.update_jacobian(data)
                 loop.update_projector()
                 for k in range(nstep):
-                    self._substep(noise[k])
-                    wrench += loop.wrench_
-                    twist += loop.twist_
+                    if k:  # the first substep's Jacobian is the one just updated (same state)
+                        jac_site(model, data, jacp, jacr, site)
+                    np.multiply(scale, noise[k], out=scaled)
+                    kernel(*arguments)
+                    target[:] = tau
+                    step2(model, data)
+                    step1(model, data)
+                    wrench += phi
+                    twist += step_twist
         except control.PhysicsError as error:
             self._fail(f"MuJoCo reported an invalid state: {error}")
             return
         wrench /= nstep
         twist /= nstep
-        if self._torque_limit is not None and (np.abs(loop.tau_) > self._torque_limit).any():
+        if self._torque_limit is not None and (np.abs(tau) > self._torque_limit).any():
             self.saturated_ = True  # the last torque command of the step exceeded a limit (clamped)
-        if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel)) and np.all(np.isfinite(wrench))):
+        if not _all_finite(data.qpos, data.qvel, wrench):
             self._fail("non-finite simulation state")
-        elif np.max(np.abs(twist)) > _RUNAWAY_SPEED:
+        elif np.abs(twist).max() > _RUNAWAY_SPEED:
             self._fail(f"runaway plug velocity {np.abs(twist).max():.3g}")
 
     def _fail(self, reason: str) -> None:
@@ -228,12 +254,13 @@ class SocketPhysics(dm_mujoco.Physics):
     def touches_socket(self) -> bool:
         """Whether a plug geom is in contact with a socket geom now."""
         data = self.data.ptr
-        if data.ncon == 0 or len(self._socket_geoms) == 0:
+        if data.ncon == 0 or not self._socket_geom_set:
             return False
-        geoms = data.contact.geom[:data.ncon]
-        plug = self._is_plug[geoms]
-        socket = self._is_socket[geoms]
-        return bool(np.any((plug[:, 0] & socket[:, 1]) | (plug[:, 1] & socket[:, 0])))
+        plug, socket = self._plug_geom_set, self._socket_geom_set
+        for g1, g2 in data.contact.geom[:data.ncon].tolist():
+            if (g1 in plug and g2 in socket) or (g2 in plug and g1 in socket):
+                return True
+        return False
 
     def _plug_touching(self) -> str:
         """The plug's geoms in contact now and what they touch ('' if none)."""
@@ -248,6 +275,20 @@ class SocketPhysics(dm_mujoco.Physics):
 
     def is_connected(self, depth: float) -> bool:
         """Every tip within ``HOLE_RADIUS`` of its hole's axis and ``depth`` m below the hole face."""
+        position, rotation = self._site_pos.tolist(), self._site_mat.tolist()
+        if _TIPS_ONE_AXIS and all(math.isfinite(v) for v in position + rotation):
+            # scalar twin of the array code below: the same products, differences, squares and sums
+            bottom = self.world.socket_face_x - depth
+            for (axis, offset), (hole_y, hole_z) in zip(_TIP_AXES, self._holes):
+                x = position[0] + offset * rotation[axis] if offset else position[0]
+                if not x <= bottom:
+                    return False
+                y = position[1] + offset * rotation[3 + axis] if offset else position[1]
+                z = position[2] + offset * rotation[6 + axis] if offset else position[2]
+                dy, dz = y - hole_y, z - hole_z
+                if not math.sqrt(dy * dy + dz * dz) <= HOLE_RADIUS:
+                    return False
+            return True
         tips = self.tip_positions()
         lateral = np.linalg.norm(tips[:, 1:] - self.world.holes[:, 1:], axis=1)
         return bool(np.all(lateral <= HOLE_RADIUS) and np.all(tips[:, 0] <= self.world.socket_face_x - depth))
@@ -260,7 +301,7 @@ class SocketPhysics(dm_mujoco.Physics):
         velocity = self.step_twist_[:3] + self.noise.velocity * noise[:3]
         angular = self.step_twist_[3:] + self.noise.angular_velocity * noise[3:]
         wrench = self.step_wrench_.copy()
-        if not (np.all(np.isfinite(velocity)) and np.all(np.isfinite(angular)) and np.all(np.isfinite(wrench))):
+        if not _all_finite(velocity, angular, wrench):
             velocity, angular, wrench = np.zeros(3), np.zeros(3), np.zeros(6)
         self._last_good = (velocity.copy(), angular.copy(), wrench.copy())
         return velocity, angular, wrench
@@ -320,6 +361,7 @@ class SocketTask(control.Task):
         self._connected = False
         self._edge = False
         self.start_: np.ndarray | None = None
+        self._checked_command: np.ndarray | None = None
 
     def default_start(self, world: World) -> np.ndarray:
         """3 cm in front of the wall, 8 cm to the right of the socket centre (wall frame, m)."""
@@ -351,7 +393,11 @@ class SocketTask(control.Task):
         self.after_step(physics)
 
     def before_step(self, action: np.ndarray, physics: SocketPhysics) -> None:
-        physics.command[:] = validate_action(action)
+        if action is self._checked_command:  # validated by SocketEnvironment.step just before
+            physics.command[:] = action
+        else:
+            physics.command[:] = validate_action(action)
+        self._checked_command = None
 
     def after_step(self, physics: SocketPhysics) -> None:
         ok = physics.failure_ is None
@@ -427,13 +473,15 @@ def validate_action(action: Any) -> np.ndarray:
     array = np.asarray(action, dtype=float)
     if array.shape not in ((3,), (6,)):
         raise ValueError(f"action must have shape (3,) or (6,), got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"action contains NaN or inf: {array.tolist()}")
-    command = np.zeros(6)
-    command[:array.size] = array
-    np.clip(command[:3], -MAX_SPEED, MAX_SPEED, out=command[:3])
-    np.clip(command[3:], -MAX_ANGULAR_SPEED, MAX_ANGULAR_SPEED, out=command[3:])
-    return command
+    values = array.tolist()
+    for value in values:
+        if not math.isfinite(value):
+            raise ValueError(f"action contains NaN or inf: {values}")
+    if len(values) == 3:
+        values += [0.0, 0.0, 0.0]
+    # np.clip of finite values in Python floats (the bound itself where one is passed: the same floats)
+    return np.array([min(max(v, -MAX_SPEED), MAX_SPEED) for v in values[:3]]
+                    + [min(max(v, -MAX_ANGULAR_SPEED), MAX_ANGULAR_SPEED) for v in values[3:]])
 
 
 class SocketEnvironment(control.Environment):
@@ -467,8 +515,13 @@ class SocketEnvironment(control.Environment):
 
     def step(self, action):
         """Apply the velocity command ``action`` ((3,) or (6,)) for one control step (0.01 s)."""
-        validate_action(action)  # fail before touching the simulation
-        return super().step(action)
+        command = validate_action(action)  # fail before touching the simulation
+        task = self.task
+        task._checked_command = command  # before_step takes it as it is (not validated twice)
+        try:
+            return super().step(command)
+        finally:
+            task._checked_command = None
 
 
 def _make(mode: str, socket: str | World = "A", *, world: World | None = None, socket_position=None,
