@@ -13,10 +13,12 @@ import inspect
 from pathlib import Path
 
 #: study name -> module
+#: (``study all`` runs them in this order: exp1 runs the teachers' protocol, which the teachers study
+#: then reports on instead of simulating it again.)
 STUDIES = {
+    "exp1": "pbdpomdp.studies.exp1",
     "teachers": "pbdpomdp.studies.teachers",
     "toy2d": "pbdpomdp.studies.toy2d",
-    "exp1": "pbdpomdp.studies.exp1",
     "exp2": "pbdpomdp.studies.exp2",
     "exp3": "pbdpomdp.studies.exp3",
     "data": "pbdpomdp.studies.data",

@@ -60,7 +60,7 @@ from pbdpomdp.world import Box, World
 
 __all__ = ["TeacherProfile", "Teacher", "PROFILES", "STRATEGIES", "GROUPS", "WORST", "make_teacher", "coarse_grid",
            "fine_grid",
-           "teacher_ids", "run_trial", "run_protocol", "protocol_schedule", "TrialSpec"]
+           "teacher_ids", "run_trial", "run_protocol", "protocol_schedule", "TrialSpec", "PROTOCOL_TIME_LIMIT"]
 
 log = logging.getLogger(__name__)
 
@@ -69,6 +69,8 @@ STRATEGIES = ("corner", "side-edge", "top-edge", "top-jump", "jump", "spiral", "
 GROUPS = {"A": (1, 2, 3, 4, 5), "B": (6, 7, 8, 9, 10)}
 #: The two least proficient teachers (as in §4.6.3).
 WORST = (5, 7)
+#: Seconds before a trial of the protocol is abandoned (the default of :func:`run_protocol`).
+PROTOCOL_TIME_LIMIT = 120.0
 SOURCE = "simulated-teacher"
 
 _SURFACE = 1
@@ -1030,7 +1032,8 @@ def protocol_schedule(trials_per_socket: int = 15, teachers: Iterable[int] = tup
     return specs
 
 
-def run_trial(teacher: Teacher, spec: TrialSpec, seed: np.random.SeedSequence, *, time_limit: float = 120.0,
+def run_trial(teacher: Teacher, spec: TrialSpec, seed: np.random.SeedSequence, *,
+              time_limit: float = PROTOCOL_TIME_LIMIT,
               env_options: dict | None = None) -> Demonstration:
     """Simulate one trial and record it at 100 Hz as a :class:`Demonstration`.
 
@@ -1087,7 +1090,7 @@ _CHUNK = 3  # trials of one teacher per worker task
 
 
 def run_protocol(seed: int = 0, trials_per_socket: int = 15, *, teachers: Iterable[int] = tuple(range(1, 11)),
-                 time_limit: float = 120.0, n_jobs: int = 1, env_options: dict | None = None,
+                 time_limit: float = PROTOCOL_TIME_LIMIT, n_jobs: int = 1, env_options: dict | None = None,
                  overrides: dict[int, dict] | None = None, blocks: Iterable[int] = (1, 2),
                  trial_numbers: Iterable[int] | None = None,
                  progress: Callable[[int], Any] | None = None) -> DemoSet:

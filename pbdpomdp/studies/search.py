@@ -25,8 +25,8 @@ from pbdpomdp.world import Box, ContactFeature, World
 
 __all__ = [
     "Condition", "RolloutSettings", "search_rollout", "rollout_tasks", "group_results", "distances",
-    "teacher_demonstrations", "learned_policies", "learn_gmm_qem", "baseline_policies", "START_BOX", "condition_json",
-    "search_grid", "search_workspace", "local_jobs",
+    "teacher_demonstrations", "cached_teacher_demonstrations", "learned_policies", "learn_gmm_qem",
+    "baseline_policies", "START_BOX", "condition_json", "search_grid", "search_workspace", "local_jobs",
 ]
 
 log = logging.getLogger(__name__)
@@ -252,6 +252,10 @@ class _ProcessCache:
             self.entries[key] = compute()
         return self.entries[key]
 
+    def peek(self, key: tuple):
+        """The cached result for ``key``, or None (nothing is computed)."""
+        return self.entries.get(key)
+
 
 _DEMONSTRATIONS = _ProcessCache(4)
 _POLICIES = _ProcessCache(8)
@@ -271,6 +275,13 @@ def teacher_demonstrations(seed: int, trials_per_socket: int, n_jobs: int = 1):
     """
     key = (int(seed), int(trials_per_socket))
     return _DEMONSTRATIONS.get(key, lambda: _teacher_demonstrations(*key, n_jobs))
+
+
+def cached_teacher_demonstrations(seed: int, trials_per_socket: int):
+    """The protocol's demonstrations (with beliefs) if :func:`teacher_demonstrations` already ran them
+    in this process, else None: the teachers study then reports on them instead of running the
+    protocol a second time (``study all``)."""
+    return _DEMONSTRATIONS.peek((int(seed), int(trials_per_socket)))
 
 
 def _teacher_demonstrations(seed: int, trials_per_socket: int, n_jobs: int):

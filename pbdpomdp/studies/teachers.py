@@ -39,6 +39,7 @@ import numpy as np
 from scipy import stats
 
 from pbdpomdp import __version__
+from pbdpomdp.envs.teachers import PROTOCOL_TIME_LIMIT
 from pbdpomdp.io.dataset import Demonstration, DemoSet
 from pbdpomdp.studies.report import markdown_table, write_bytes_atomic, write_report
 from pbdpomdp.studies.runner import Runner, Task
@@ -80,7 +81,7 @@ class Config:
     seed: int = 0
     trials_per_socket: int = 15
     teachers: tuple[int, ...] = tuple(range(1, 11))
-    time_limit: float = 120.0
+    time_limit: float = PROTOCOL_TIME_LIMIT
     alpha: float = ALPHA
 
     def __post_init__(self) -> None:
@@ -453,6 +454,10 @@ def run(config: Config = Config(), runner: Runner | None = None) -> Results:
     and compute the statistics."""
     from pbdpomdp.envs.teachers import WORST
 
+    shared = _shared_protocol(config)
+    if shared is not None:
+        log.info("teachers: the statistics of the protocol already run in this process")
+        return _results(config, [trial_statistics(d) for d in shared])
     runner = runner or Runner()
     n = 2 * config.trials_per_socket
     chunks = [list(range(k, min(k + _CHUNK, n + 1))) for k in range(1, n + 1, _CHUNK)]
@@ -463,9 +468,27 @@ def run(config: Config = Config(), runner: Runner | None = None) -> Results:
              for t in teachers for c in chunks]
     runner.open_store("teachers", config.to_json())
     results = runner.run(tasks, config.seed)
-    trials = [row for key in sorted(results) for row in results[key]["trials"]]
-    trials.sort(key=lambda r: (r["teacher"], r["trial"] if r["trial"] is not None else 0))
+    return _results(config, [row for key in sorted(results) for row in results[key]["trials"]])
+
+
+def _results(config: Config, trials: list[dict]) -> Results:
+    trials = sorted(trials, key=lambda r: (r["teacher"], r["trial"] if r["trial"] is not None else 0))
     return Results(config, trials)
+
+
+def _shared_protocol(config: Config) -> DemoSet | None:
+    """The configured teachers' demonstrations of the protocol the search studies already ran in this
+    process (:func:`pbdpomdp.studies.search.cached_teacher_demonstrations`: same seed, trials and
+    time limit, every trial seeded by (teacher, trial), so they are the trials this study would
+    simulate), or None."""
+    from pbdpomdp.studies.search import cached_teacher_demonstrations
+
+    if config.time_limit != PROTOCOL_TIME_LIMIT:
+        return None
+    demos = cached_teacher_demonstrations(config.seed, config.trials_per_socket)
+    if demos is None or not set(config.teachers) <= {int(d.meta["teacher"]) for d in demos}:
+        return None
+    return demos.select(teacher=list(config.teachers))
 
 
 def from_demos(demos: DemoSet, config: Config | None = None) -> Results:

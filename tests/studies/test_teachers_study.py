@@ -146,3 +146,22 @@ def test_tiny_run_saves_and_agrees_with_the_protocol(tmp_path):
     report = (tmp_path / "report.md").read_text()
     assert "seed: 3" in report and "Findings of the thesis" in report
     assert (tmp_path / "figures" / "teachers.png").stat().st_size > 1000
+
+
+def test_after_the_search_studies_ran_the_protocol_the_study_reports_on_it(tmp_path):
+    """``study all``: the teachers study takes the protocol exp1 ran (same seed and trials; each trial
+    seeded by (teacher, trial), so these are the trials it would simulate, as the test above shows)
+    instead of simulating it again."""
+    from pbdpomdp.studies.runner import Runner
+    from pbdpomdp.studies.search import cached_teacher_demonstrations, teacher_demonstrations
+
+    config = S.Config(trials_per_socket=1, teachers=(4, 9), seed=5)
+    assert cached_teacher_demonstrations(5, 1) is None
+    demos = teacher_demonstrations(5, 1)
+    assert cached_teacher_demonstrations(5, 1) is demos
+    store = tmp_path / "rollouts"
+    shared = S.run(config, runner=Runner(store=store))
+    assert shared.trials == S.from_demos(demos.select(teacher=[4, 9]), config).trials and len(shared.trials) == 4
+    assert not store.exists() or not list(store.glob("teachers*"))  # nothing simulated
+    other = S.run(S.Config(trials_per_socket=1, teachers=(4,), seed=5, time_limit=1.0), runner=Runner(store=store))
+    assert len(other.trials) == 2 and all(r["duration"] <= 1.0 + 1e-9 for r in other.trials)  # simulated
