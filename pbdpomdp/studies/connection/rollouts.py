@@ -1,0 +1,283 @@
+r"""One rollout of the connection study: a robot search (:func:`robot_rollout`) or a simulated teacher's trial
+(:func:`teacher_rollout`), top-level functions so that the runner can send them to worker processes.
+
+Control (§4.5, Fig. 4.12). Each 10 ms control step the :class:`~pbdpomdp.policy.control.SearchAgent`
+updates the belief with the measured velocity and h(φ) and turns the policy's direction into a
+linear velocity (direction-favouring expectation Eq. 4.5.2-4.5.3, force modulation Eq. 4.5.4, speed
+law Eq. 4.5.5, hybrid 3 N along −x); the robot's 1 kHz impedance loop (Eq. 4.5.6) runs inside the
+environment. The angular command: during the search the reference orientation R_r = I is held,
+
+    ω = −k_R · angleaxis(R̂_r)                     (§4.5.1: ω_t = angleaxis(Rᵀ R^r)),
+
+with R̂_r the reference the agent has commanded so far (R̂_r ← exp([ω]× Δt) R̂_r); during the
+insertion — the plug pressing on a surface (h(φ) has the surface bit) while believed on the socket's
+face within ``insertion_radius`` of the holes — ω is sampled from the wrench policy
+
+    ω ~ π_θ2(ω | φ)                                 (§4.5.1; GMR of a GMM over [ω, φ], §4.4),
+
+learned by :func:`~pbdpomdp.policy.learn.learn_wrench_policy` from the simulated teachers' trials
+on socket A recorded on the robot's sensor (``"handheld-socket"``: the teachers hold the same plug
+and F/T sensor, §4.6.5).
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from pbdpomdp.studies.connection.settings import _CONTROL_DT, ConnectionSettings
+from pbdpomdp.world import ContactFeature, World
+
+#: Kept per recorded sample of a teacher's trial for π_θ2: time, velocity (3), ω (3), φ (6), feature.
+_SAMPLE_WIDTH = 14
+_MAX_ANGULAR_SPEED = 1.0  # rad/s, the environments' bound
+
+
+# -- one rollout -------------------------------------------------------------------------------
+class _Track:
+    """Distance since the first socket contact, the strided path and the end state of a rollout."""
+
+    def __init__(self, observation: dict, stride: int) -> None:
+        self.last = np.array(observation["true_position"], dtype=float)
+        self.path = [self.last.tolist()]
+        self.stride = stride
+        self.steps = 0
+        self.distance = 0.0
+        self.edge_time = 0.0 if observation["socket_edge"] else None
+        self.edge_position = self.last.tolist() if observation["socket_edge"] else None
+        self.stalled = False
+        self._anchor = (float(observation["time"]), self.last.copy())
+
+    def update(self, observation: dict) -> None:
+        position = np.asarray(observation["true_position"], dtype=float)
+        self.steps += 1
+        if self.edge_time is not None:
+            self.distance += float(np.linalg.norm(position - self.last))
+        elif observation["socket_edge"]:
+            self.edge_time = float(observation["time"])
+            self.edge_position = position.tolist()
+        self.last = position
+        if self.steps % self.stride == 0:
+            self.path.append(position.tolist())
+
+    def stall(self, observation: dict, after: float, duration: float, distance: float) -> bool:
+        """Whether the plug has stayed within ``distance`` m of where it was ``duration`` s ago (time > after)."""
+        time = float(observation["time"])
+        if time <= after:
+            self._anchor = (time, self.last.copy())
+            return False
+        if float(np.linalg.norm(self.last - self._anchor[1])) > distance:
+            self._anchor = (time, self.last.copy())
+            return False
+        self.stalled = time - self._anchor[0] >= duration
+        return self.stalled
+
+    def result(self, env, observation: dict) -> dict:
+        self.path.append(self.last.tolist())
+        connected = bool(observation["connected"]) and not env.failed
+        return {
+            "distance": self.distance if self.edge_time is not None else None,
+            "connected": connected,
+            "success": connected,
+            "edge": self.edge_time is not None,
+            "edge_time": self.edge_time,
+            "edge_position": self.edge_position,
+            "time": float(observation["time"]),
+            "stalled": self.stalled and not connected,
+            "steps": self.steps,
+            "failed": bool(env.failed),
+            "failure": env.failure_reason,
+            "path": [[round(v, 5) for v in p] for p in self.path],
+        }
+
+
+class _OrientationHold:
+    """The angular command: hold R_r = I (ω = −k angleaxis(R̂_r)), or sample π_θ2 during insertion.
+
+    R̂_r is kept as a unit quaternion (w, x, y, z) and updated by left-multiplication with
+    exp(ω Δt / 2) (ω in the wall frame, as the environment integrates its reference).
+    """
+
+    def __init__(self, gain: float, wrench_policy: Any, rng: np.random.Generator) -> None:
+        self.gain = gain
+        self.wrench_policy = wrench_policy
+        self.rng = rng
+        self.quaternion = (1.0, 0.0, 0.0, 0.0)
+        self.insertion_steps = 0
+
+    def rotvec(self) -> np.ndarray:
+        """angleaxis(R̂_r) (3,), rad."""
+        w, x, y, z = self.quaternion
+        norm = math.sqrt(x * x + y * y + z * z)
+        if norm < 1e-12:
+            return np.zeros(3)
+        if w < 0:  # the shorter way round
+            w, x, y, z = -w, -x, -y, -z
+        angle = 2.0 * math.atan2(norm, w)
+        return np.array([x, y, z]) * (angle / norm)
+
+    def omega(self, inserting: bool, wrench: np.ndarray) -> np.ndarray:
+        if inserting and self.wrench_policy is not None:
+            omega = np.asarray(self.wrench_policy.sample(wrench, self.rng), dtype=float)
+            self.insertion_steps += 1
+        elif self.quaternion[0] == 1.0:
+            return np.zeros(3)  # at the reference: nothing to turn
+        else:
+            omega = -self.gain * self.rotvec()
+        omega = np.clip(np.nan_to_num(omega), -_MAX_ANGULAR_SPEED, _MAX_ANGULAR_SPEED)
+        speed = float(np.linalg.norm(omega))
+        half = 0.5 * _CONTROL_DT * speed  # exp(ω Δt / 2) = (cos(θ/2), sin(θ/2) ω / |ω|), θ = |ω| Δt
+        c = math.cos(half)
+        sx, sy, sz = (math.sin(half) / speed * omega).tolist() if speed > 0 else (0.0, 0.0, 0.0)
+        w, x, y, z = self.quaternion
+        q = (c * w - sx * x - sy * y - sz * z, c * x + sx * w + sy * z - sz * y,
+             c * y - sx * z + sy * w + sz * x, c * z + sx * y - sy * x + sz * w)
+        n = math.sqrt(sum(v * v for v in q))
+        self.quaternion = tuple(v / n for v in q)
+        if abs(self.quaternion[0]) > 1.0 - 1e-15:
+            self.quaternion = (1.0, 0.0, 0.0, 0.0)
+        return omega
+
+
+class _FeltFeature:
+    """What a person holding the plug takes for an edge, from h(φ) and the wrench φ (N, wall frame).
+
+    Two corrections of the edge bits (the surface bit is kept as read), both for forces the hand-held
+    plug's F/T sensor reads that the kinematic world's synthetic wrench does not have:
+
+    * inertia: an edge bit counts only once it has lasted ``persistence`` consecutive samples. A
+      teacher who sets off along the wall at 0.1-0.2 m/s reads 2-4 N of the plug's and holder's
+      inertia for a sample or two, which h(φ) reports as an edge; a person knows the jolt of their
+      own hand from an edge that keeps resisting.
+    * friction: of two edge bits on the two lateral axes, the weaker one counts only when its force
+      exceeds ``friction`` times the stronger one. Pushed into a socket's side at 5-8 N while sliding
+      along it, the drag (μ = 0.2) passes h(φ)'s 1 N threshold and reads as a second edge, i.e. an
+      inner corner, which only the inside of socket A's ring explains: the teachers then believed
+      themselves on the socket's face while beside it on the wall. A person feels a drag along the
+      wall they push against, not a second wall.
+
+    Without these the teachers lost their belief at the first move and at the first contact with the
+    socket (1 of 10 connected on socket A).
+    """
+
+    _Y_BITS = int(ContactFeature.EDGE_POS_Y | ContactFeature.EDGE_NEG_Y)
+    _Z_BITS = int(ContactFeature.EDGE_POS_Z | ContactFeature.EDGE_NEG_Z)
+
+    def __init__(self, persistence: int, friction: float) -> None:
+        self.persistence = max(1, int(persistence))
+        self.friction = float(friction)
+        self._run = 0
+        self._edges = 0
+
+    def __call__(self, observation: dict) -> dict:
+        feature = int(observation["feature"])
+        edges = feature & ~int(ContactFeature.SURFACE)
+        if edges & self._Y_BITS and edges & self._Z_BITS and self.friction > 0:
+            fy, fz = abs(float(observation["wrench"][1])), abs(float(observation["wrench"][2]))
+            if fz <= self.friction * fy:
+                edges &= ~self._Z_BITS
+            elif fy <= self.friction * fz:
+                edges &= ~self._Y_BITS
+        self._run = self._run + 1 if edges and edges == self._edges else (1 if edges else 0)
+        self._edges = edges
+        felt = (feature & int(ContactFeature.SURFACE)) | (edges if self._run >= self.persistence else 0)
+        return observation if felt == feature else {**observation, "feature": felt}
+
+
+def _inserting(settings: ConnectionSettings, world: World, socket_belief: np.ndarray, feature: int) -> bool:
+    """The plug presses on a surface believed on the socket's face near the holes."""
+    if not int(feature) & ContactFeature.SURFACE:
+        return False
+    face = world.socket_face_x - world.socket_position[0]
+    return bool(np.hypot(socket_belief[1], socket_belief[2]) <= settings.insertion_radius
+                and socket_belief[0] >= face - 0.005)
+
+
+def robot_rollout(params: dict, rng: np.random.Generator) -> dict:
+    """One robot search: ``params`` holds "socket", "settings", "policy" and "wrench_policy" (or None).
+
+    Returns a JSON-able dict: distance (from the first socket contact, m; NaN if never touched),
+    connected, edge, times, failed (the simulation went unstable) and the strided true path.
+    """
+    from pbdpomdp.envs.registry import make_env
+    from pbdpomdp.policy.control import SearchAgent
+
+    settings: ConnectionSettings = params["settings"]
+    world = World.default(params["socket"])
+    env_rng, agent_rng, omega_rng = rng.spawn(3)
+    env = make_env("kuka-socket", socket=params["socket"], start=settings.start(world), termination="connect",
+                   seed=env_rng, time_limit=settings.time_limit, model_config=settings.model_config())
+    filt = settings.filter(world)
+    agent = SearchAgent(filt, params["policy"], settings.controller(), world)
+    agent.reset(settings.prior(world), agent_rng)
+    hold = _OrientationHold(settings.rotation_gain, params.get("wrench_policy"), omega_rng)
+    step = env.reset()
+    track = _Track(step.observation, settings.path_stride)
+    press = np.array([-settings.max_speed, 0.0, 0.0])
+    while not step.last():
+        observation = step.observation
+        linear = agent.act(observation)
+        if observation["time"] < settings.settle_time:
+            linear = press
+        inserting = _inserting(settings, world, agent.socket_belief_, observation["feature"])
+        step = env.step(np.concatenate([linear, hold.omega(inserting, observation["wrench"])]))
+        track.update(step.observation)
+        if track.stall(step.observation, settings.settle_time, settings.stall_time, settings.stall_distance):
+            break
+    out = track.result(env, step.observation)
+    out["insertion_steps"] = hold.insertion_steps
+    out["final_belief"] = [float(v) for v in agent.belief_.as_vector()] if track.steps else None
+    out["recoveries"] = int(getattr(filt, "recoveries_", 0))
+    return out
+
+
+def teacher_rollout(params: dict, rng: np.random.Generator) -> dict:
+    """One simulated teacher's trial on the hand-held plug (robot's sensor), same start and prior.
+
+    ``params``: "teacher" (int), "trial" (int, 0-based: practice), "socket", "settings", "record"
+    (bool: keep the contact samples for π_θ2 as "samples", rows of time, velocity, ω, φ, feature).
+    """
+    from pbdpomdp.envs.registry import make_env
+    from pbdpomdp.envs.teachers import GROUPS, make_teacher
+
+    settings: ConnectionSettings = params["settings"]
+    world = World.default(params["socket"])
+    env_rng, teacher_rng = rng.spawn(2)
+    env = make_env("handheld-socket", socket=params["socket"], start=settings.start(world), termination="connect",
+                   seed=env_rng, time_limit=settings.teacher_time_limit, model_config=settings.model_config())
+    teacher = make_teacher(int(params["teacher"]))
+    teacher.reset(env.world, teacher_rng, trial=int(params["trial"]), prior=settings.prior(world), dt=_CONTROL_DT,
+                  beside_socket=settings.teacher_beside_socket)
+    felt = _FeltFeature(settings.edge_persistence, settings.felt_friction)
+    step = env.reset()
+    track = _Track(step.observation, settings.path_stride)
+    record = bool(params.get("record"))
+    samples, contact_index = [], 0
+    while not step.last():
+        if record:
+            contact_index = _keep_sample(step.observation, samples, contact_index, settings.wrench_stride)
+        step = env.step(teacher.act(felt(step.observation)))
+        track.update(step.observation)
+        if track.stall(step.observation, 0.0, settings.stall_time, settings.stall_distance):
+            break
+    if record:
+        _keep_sample(step.observation, samples, contact_index, settings.wrench_stride)
+    out = track.result(env, step.observation)
+    out.update(teacher=int(params["teacher"]), trial=int(params["trial"]) + 1,
+               group="A" if int(params["teacher"]) in GROUPS["A"] else "B", strategy=teacher.profile.strategy)
+    if record:
+        out["samples"] = samples
+    return out
+
+
+def _keep_sample(observation: dict, samples: list, index: int, stride: int) -> int:
+    """Append every ``stride``-th sample in contact (‖F‖ >= 1 N) to ``samples``; the new contact count."""
+    wrench = np.asarray(observation["wrench"], dtype=float)
+    if np.linalg.norm(wrench[:3]) < 1.0:
+        return index
+    if index % stride == 0:
+        row = [float(observation["time"]), *np.asarray(observation["velocity"], dtype=float),
+               *np.asarray(observation["angular_velocity"], dtype=float), *wrench, int(observation["feature"])]
+        samples.append([float(f"{v:.6g}") for v in row])
+    return index + 1
