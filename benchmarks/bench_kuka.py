@@ -15,12 +15,24 @@ As peers in the same run: the bare MuJoCo model stepped with ``mj_step`` and no 
 bound the loop's Python overhead is measured against), and the torque loop's NumPy twin instead of
 the numba kernel.
 
-Run: ``/work/venv/bin/python benchmarks/bench_kuka.py [--seconds 10]``.
+Peer commit (``--peer COMMIT``): the same scenarios, and one full connection-study rollout
+(``pbdpomdp.studies.connection.robot_rollout``, Greedy on socket A, default ConnectionSettings, seed 1,
+2,111 control steps; its env.step share timed by a wrapper), measured in CPU ms per control step of
+this thread, for the current tree and for ``COMMIT`` extracted with ``git archive`` into a temporary
+directory, each in its own subprocess running this script with ``--json``; the two alternate round by
+round (``--repeat`` rounds, the best of each kept), so that both see the same load of the shared
+machine.
+
+Run: ``/work/venv/bin/python benchmarks/bench_kuka.py [--seconds 10] [--repeat 3] [--peer COMMIT]``.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import subprocess
+import sys
+import tempfile
 import time
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -76,6 +88,99 @@ def time_env(name: str, scenario: str, seconds: float, backend: str = "numba") -
     return seconds / elapsed, contacts
 
 
+def cpu_per_step(name: str, scenario: str, seconds: float, backend: str = "numba") -> float:
+    """CPU ms (this thread) per control step of a scenario (one run)."""
+    env = make_env(name, socket="A", seed=0, backend=backend, time_limit=seconds + 1.0)
+    env.reset()
+    env.step(np.zeros(3))  # compile / warm up
+    env.reset()
+    commands = _commands(scenario, int(round(seconds / 0.01)))
+    start = time.thread_time()
+    for command in commands:
+        env.step(command)
+    elapsed = time.thread_time() - start
+    if env.failed:
+        raise RuntimeError(f"{name}/{scenario}: simulation failed: {env.failure_reason}")
+    return 1e3 * elapsed / len(commands)
+
+
+def cpu_rollout() -> tuple[float, float, int]:
+    """One connection-study robot rollout: (CPU ms per control step, of which env.step, steps)."""
+    from pbdpomdp.envs.kuka import env as kuka_env
+    from pbdpomdp.studies import connection
+    from pbdpomdp.studies.search import baseline_policies
+
+    params = {"socket": "A", "settings": connection.ConnectionSettings(), "policy": baseline_policies()["Greedy"],
+              "wrench_policy": None}
+    spent = [0.0]
+    step = kuka_env.SocketEnvironment.step
+
+    def timed(self, action):
+        t0 = time.thread_time()
+        try:
+            return step(self, action)
+        finally:
+            spent[0] += time.thread_time() - t0
+
+    kuka_env.SocketEnvironment.step = timed
+    try:
+        start = time.thread_time()
+        out = connection.robot_rollout(params, np.random.default_rng(1))
+        elapsed = time.thread_time() - start
+    finally:
+        kuka_env.SocketEnvironment.step = step
+    return 1e3 * elapsed / out["steps"], 1e3 * spent[0] / out["steps"], int(out["steps"])
+
+
+PEER_ROWS = (("kuka-socket", "free", "numba"), ("kuka-socket", "contact", "numba"), ("kuka-socket", "search", "numba"),
+             ("handheld-socket", "handheld", "numba"), ("kuka-socket", "contact", "numpy"))
+
+
+def measure_round(seconds: float) -> dict:
+    """One round of the peer comparison: {row: ms/step} and the rollout's figures."""
+    cpu_per_step("kuka-socket", "free", 0.2)  # numba caches, imports
+    out = {"/".join(row): cpu_per_step(row[0], row[1], seconds, row[2]) for row in PEER_ROWS}
+    out["rollout"], out["rollout env.step"], out["rollout steps"] = cpu_rollout()
+    return out
+
+
+def _tree_of(commit: str | None, into: str) -> str:
+    """The package as of ``commit`` extracted into ``into`` (None: the current working tree's root)."""
+    root = subprocess.run(["git", "rev-parse", "--show-toplevel"], capture_output=True, text=True, check=True,
+                          cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip()
+    if commit is None:
+        return root
+    archive = subprocess.run(["git", "archive", commit, "pbdpomdp"], capture_output=True, check=True, cwd=root)
+    subprocess.run(["tar", "-x", "-C", into], input=archive.stdout, check=True)
+    return into
+
+
+def _round_in(tree: str, seconds: float) -> dict:
+    env = {**os.environ, "PYTHONPATH": tree}
+    out = subprocess.run([sys.executable, os.path.abspath(__file__), "--json", "--seconds", str(seconds)],
+                         capture_output=True, text=True, check=True, env=env, cwd=tree)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def compare_with_peer(commit: str, seconds: float, repeat: int) -> None:
+    """Current tree vs ``commit``, alternating subprocess rounds; best of ``repeat`` printed."""
+    with tempfile.TemporaryDirectory(prefix="pbdpomdp_peer_") as tmp:
+        trees = {"current": _tree_of(None, tmp), "peer": _tree_of(commit, tmp)}
+        best: dict[str, dict] = {"current": {}, "peer": {}}
+        for r in range(repeat):
+            for side in (("current", "peer") if r % 2 == 0 else ("peer", "current")):
+                for key, value in _round_in(trees[side], seconds).items():
+                    best[side][key] = min(best[side].get(key, np.inf), value)
+    print(f"bench_kuka --peer: CPU ms per control step (this thread), best of {repeat} alternating rounds, "
+          f"{seconds:g} s simulated per scenario; current = working tree, peer = {commit}; {_pin_to_one_core()}")
+    print(f"{'scenario':<34}{'current':>10}{'peer':>10}{'speed-up':>10}")
+    for key in [*("/".join(row) for row in PEER_ROWS), "rollout", "rollout env.step"]:
+        now, then = best["current"][key], best["peer"][key]
+        print(f"{key:<34}{now:>10.3f}{then:>10.3f}{then / now:>9.2f}x")
+    print(f"(rollout: robot_rollout Greedy, socket A, seed 1, {int(best['current']['rollout steps'])} steps now, "
+          f"{int(best['peer']['rollout steps'])} at the peer; 'env.step' is its share in SocketEnvironment.step)")
+
+
 def time_bare_mujoco(seconds: float) -> float:
     """Peer: the same arm model pressed on the wall by constant torques, stepped by mj_step alone."""
     env = make_env("kuka-socket", socket="A", seed=0)
@@ -93,7 +198,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per scenario")
     parser.add_argument("--repeat", type=int, default=3, help="runs per scenario; the best is printed")
+    parser.add_argument("--peer", default=None, metavar="COMMIT",
+                        help="compare CPU ms/step with this commit side by side (e.g. e1132e6)")
+    parser.add_argument("--json", action="store_true", help="one round of the peer comparison as a JSON line")
     args = parser.parse_args()
+    if args.json:
+        _pin_to_one_core()
+        print(json.dumps(measure_round(args.seconds)))
+        return
+    if args.peer:
+        compare_with_peer(args.peer, args.seconds, args.repeat)
+        return
     print(f"bench_kuka: 1 kHz physics + torque loop, 100 Hz control; {_pin_to_one_core()}; "
           f"mujoco {mujoco.__version__}")
     rows = [("kuka-socket", "free"), ("kuka-socket", "contact"), ("kuka-socket", "search"),

@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["impedance_substep", "impedance_substep_numpy", "PARAM_NAMES"]
+__all__ = ["impedance_substep", "impedance_substep_numpy", "mean_rows", "mean_rows_numpy", "PARAM_NAMES"]
 
 PARAM_NAMES = ("target_force", "contact_force", "stop_force", "force_gain", "max_force_velocity", "leash",
                "alpha", "dt", "enabled", "use_posture", "null_stiffness", "null_damping")
@@ -183,3 +183,23 @@ def impedance_substep_numpy(jac, qvel, qpos, bias, site_pos, site_mat, raw, tare
     if params[9] > 0.5:
         null = -params[10] * (qpos - posture) - params[11] * qvel
         tau += null - projector @ null
+
+
+@njit(cache=True, error_model="numpy")
+def mean_rows(rows, out):
+    """out (m,) = the mean of rows (n, m), in the floats of ``out[:] = 0; out += rows[k] (k = 0..n-1); out /= n``
+    (summed in row order from +0.0, then divided by n: the per-substep accumulation of a control step)."""
+    n, m = rows.shape
+    for i in range(m):
+        acc = 0.0
+        for k in range(n):
+            acc += rows[k, i]
+        out[i] = acc / n
+
+
+def mean_rows_numpy(rows, out):
+    """NumPy twin of :func:`mean_rows` (same arguments and effect)."""
+    out[:] = 0.0
+    for row in rows:
+        out += row
+    out /= len(rows)

@@ -38,6 +38,7 @@ from dm_env import specs
 
 from pbdpomdp.world import HOLE_RADIUS, PLUG_TIPS, World, feature_from_wrench
 
+from ._kernels import mean_rows
 from .control import HybridForceConfig, ImpedanceGains, SensorNoise, TorqueLoop
 from .kinematics import NOMINAL_POSTURE, solve_ik
 from .model import ModelConfig, build_mjcf, load_model
@@ -136,6 +137,21 @@ class SocketPhysics(dm_mujoco.Physics):
         self._site_pos = data.site_xpos[self._site]
         self._site_mat = data.site_xmat[self._site]
         self._holes = [hole[1:].tolist() for hole in np.asarray(world.holes)]
+        self._substeps: tuple | None = None  # (nstep, noise, φ, ν buffers (nstep, 6), kernel, argument tuples)
+
+    def _substep_calls(self, nstep: int) -> tuple:
+        """Buffers and kernel arguments of the ``nstep`` substeps of a control step (built once per nstep).
+
+        Substep k reads its scaled sensor noise from row k of a (nstep, 6) buffer and writes its φ and ν
+        to row k of two others (the loop's ``wrench_``/``twist_`` get the last rows after the step).
+        """
+        if self._substeps is None or self._substeps[0] != nstep:
+            kernel, arguments = self.loop.kernel_call()
+            noise, phi, twist = np.zeros((nstep, 6)), np.zeros((nstep, 6)), np.zeros((nstep, 6))
+            calls = tuple(arguments[:9] + (noise[k],) + arguments[10:21] + (phi[k], twist[k]) + arguments[23:]
+                          for k in range(nstep))
+            self._substeps = (nstep, noise, phi, twist, kernel, calls)
+        return self._substeps
 
     # -- episode ----------------------------------------------------------------------------------
     def place(self, position: np.ndarray, rotation: np.ndarray | None = None) -> None:
@@ -201,10 +217,11 @@ class SocketPhysics(dm_mujoco.Physics):
         twist = self.step_twist_
         wrench[:] = 0.0
         twist[:] = 0.0
-        # the loop of _substep / TorqueLoop.substep inlined (the same calls on the same buffers)
-        kernel, arguments = loop.kernel_call()
-        scaled, scale = arguments[9], loop._noise_scale
-        phi, step_twist, tau = loop.wrench_, loop.twist_, loop.tau_
+        # the loop of _substep / TorqueLoop.substep inlined: the same calls on the same values, each
+        # substep's noise, φ and ν in its own row, the step's means summed in the same order after it
+        _, scaled, phis, twists, kernel, calls = self._substep_calls(nstep)
+        np.multiply(noise, loop._noise_scale, out=scaled)
+        tau = loop.tau_
         target = self._ctrl if self._torque_limit is not None else self._applied  # ctrl: clamped by MuJoCo
         jac_site, step1, step2 = mujoco.mj_jacSite, mujoco.mj_step1, mujoco.mj_step2
         jacp, jacr, site = loop._jacp, loop._jacr, loop.site_id
@@ -212,27 +229,37 @@ class SocketPhysics(dm_mujoco.Physics):
             with self.check_invalid_state():
                 loop.update_jacobian(data)
                 loop.update_projector()
-                for k in range(nstep):
+                for k, arguments in enumerate(calls):
                     if k:  # the first substep's Jacobian is the one just updated (same state)
                         jac_site(model, data, jacp, jacr, site)
-                    np.multiply(scale, noise[k], out=scaled)
                     kernel(*arguments)
                     target[:] = tau
                     step2(model, data)
                     step1(model, data)
-                    wrench += phi
-                    twist += step_twist
-        except control.PhysicsError as error:
+        except control.PhysicsError as error:  # raised after the last substep
+            self._end_substeps(scaled, phis, twists)
+            for phi, step_twist in zip(phis, twists):  # the sums as they stood (not divided)
+                wrench += phi
+                twist += step_twist
             self._fail(f"MuJoCo reported an invalid state: {error}")
             return
-        wrench /= nstep
-        twist /= nstep
+        self._end_substeps(scaled, phis, twists)
+        mean_rows(phis, wrench)
+        mean_rows(twists, twist)
         if self._torque_limit is not None and (np.abs(tau) > self._torque_limit).any():
             self.saturated_ = True  # the last torque command of the step exceeded a limit (clamped)
         if not _all_finite(data.qpos, data.qvel, wrench):
             self._fail("non-finite simulation state")
         elif np.abs(twist).max() > _RUNAWAY_SPEED:
             self._fail(f"runaway plug velocity {np.abs(twist).max():.3g}")
+
+    def _end_substeps(self, scaled: np.ndarray, phis: np.ndarray, twists: np.ndarray) -> None:
+        """The loop's noise, φ and ν buffers as its own substep leaves them: the last substep's."""
+        if len(phis):
+            loop = self.loop
+            loop._scaled_noise[:] = scaled[-1]
+            loop.wrench_[:] = phis[-1]
+            loop.twist_[:] = twists[-1]
 
     def _fail(self, reason: str) -> None:
         self.failure_ = reason
