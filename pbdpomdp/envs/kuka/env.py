@@ -131,6 +131,7 @@ class SocketPhysics(dm_mujoco.Physics):
         self._socket_geom_set = frozenset(g for g in range(model.ngeom)
                                           if (model.geom(g).name or "").startswith("socket"))
         self._torque_limit = np.abs(model.actuator_ctrlrange[:, 1]).copy() if mode == "arm" else None
+        self._limits = [] if self._torque_limit is None else self._torque_limit.tolist()
         self._ctrl = data.ctrl
         self._applied = data.qfrc_applied
         self._last_good = None
@@ -215,8 +216,6 @@ class SocketPhysics(dm_mujoco.Physics):
         noise = self.rng.standard_normal((nstep, 6))
         wrench = self.step_wrench_
         twist = self.step_twist_
-        wrench[:] = 0.0
-        twist[:] = 0.0
         # the loop of _substep / TorqueLoop.substep inlined: the same calls on the same values, each
         # substep's noise, φ and ν in its own row, the step's means summed in the same order after it
         _, scaled, phis, twists, kernel, calls = self._substep_calls(nstep)
@@ -238,6 +237,8 @@ class SocketPhysics(dm_mujoco.Physics):
                     step1(model, data)
         except control.PhysicsError as error:  # raised after the last substep
             self._end_substeps(scaled, phis, twists)
+            wrench[:] = 0.0
+            twist[:] = 0.0
             for phi, step_twist in zip(phis, twists):  # the sums as they stood (not divided)
                 wrench += phi
                 twist += step_twist
@@ -246,12 +247,15 @@ class SocketPhysics(dm_mujoco.Physics):
         self._end_substeps(scaled, phis, twists)
         mean_rows(phis, wrench)
         mean_rows(twists, twist)
-        if self._torque_limit is not None and (np.abs(tau) > self._torque_limit).any():
+        if self._torque_limit is not None and any(abs(t) > limit for t, limit in zip(tau.tolist(), self._limits)):
             self.saturated_ = True  # the last torque command of the step exceeded a limit (clamped)
         if not _all_finite(data.qpos, data.qvel, wrench):
             self._fail("non-finite simulation state")
-        elif np.abs(twist).max() > _RUNAWAY_SPEED:
-            self._fail(f"runaway plug velocity {np.abs(twist).max():.3g}")
+        else:
+            speeds = [abs(v) for v in twist.tolist()]
+            # np.max's answer: NaN (never above the limit) if any entry is NaN
+            if max(speeds) > _RUNAWAY_SPEED and not any(v != v for v in speeds):
+                self._fail(f"runaway plug velocity {np.abs(twist).max():.3g}")
 
     def _end_substeps(self, scaled: np.ndarray, phis: np.ndarray, twists: np.ndarray) -> None:
         """The loop's noise, φ and ν buffers as its own substep leaves them: the last substep's."""
