@@ -268,7 +268,8 @@ def local_jobs(runner: Runner | None) -> int:
 
 
 def teacher_demonstrations(seed: int, trials_per_socket: int, n_jobs: int = 1):
-    """The simulated teachers' protocol (§4.3.1) with beliefs replayed by a point-mass filter.
+    """The simulated teachers' protocol (§4.3.1), the socket-A demonstrations with beliefs replayed by
+    the studies' point-mass filter (the socket-B ones without beliefs: no study uses them).
 
     Cached per process whatever ``n_jobs`` (the protocol's result does not depend on it), so the
     studies of ``study all`` share one protocol run.
@@ -278,7 +279,7 @@ def teacher_demonstrations(seed: int, trials_per_socket: int, n_jobs: int = 1):
 
 
 def cached_teacher_demonstrations(seed: int, trials_per_socket: int):
-    """The protocol's demonstrations (with beliefs) if :func:`teacher_demonstrations` already ran them
+    """The protocol's demonstrations (socket A's with beliefs) if :func:`teacher_demonstrations` already ran them
     in this process, else None: the teachers study then reports on them instead of running the
     protocol a second time (``study all``)."""
     return _DEMONSTRATIONS.peek((int(seed), int(trials_per_socket)))
@@ -286,17 +287,16 @@ def cached_teacher_demonstrations(seed: int, trials_per_socket: int):
 
 def _teacher_demonstrations(seed: int, trials_per_socket: int, n_jobs: int):
     from pbdpomdp.envs.teachers import run_protocol
+    from pbdpomdp.io.dataset import DemoSet
 
     demos = run_protocol(seed, trials_per_socket, n_jobs=n_jobs)
-    filters: dict[str, PointMassFilter] = {}
-
-    def factory(demo):
-        socket = demo.meta.get("socket", "A")
-        if socket not in filters:
-            filters[socket] = PointMassFilter(World.default(socket), search_grid(), active_threshold=ACTIVE_THRESHOLD)
-        return filters[socket]
-
-    return demos.with_beliefs(factory, n_jobs=n_jobs)
+    # Only the socket-A demonstrations are learned from (and measured) by the studies: replaying the
+    # socket-B half as well doubled the replay, the costliest part of the protocol (the teachers move
+    # a cell every few samples). The PMF is deterministic, so which seeds the replay hands out
+    # does not matter.
+    pmf = PointMassFilter(World.default("A"), search_grid(), active_threshold=ACTIVE_THRESHOLD)
+    replayed = iter(demos.select(socket="A").with_beliefs(pmf, n_jobs=n_jobs))
+    return DemoSet([next(replayed) if d.meta.get("socket") == "A" else d for d in demos], demos.meta)
 
 
 def learned_policies(seed: int, trials_per_socket: int, teachers: tuple[int, ...] | None = None,
