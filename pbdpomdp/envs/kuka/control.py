@@ -40,7 +40,7 @@ try:  # the gufunc behind np.linalg.solve, without its per-call checks (the same
 
     def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         x = _lapack.solve(a, b, signature="dd->d")
-        if not np.isfinite(x).all():  # singular or non-finite: np.linalg.solve's own result or error
+        if math.isnan(x.item(0)):  # a singular matrix fills x with NaN: np.linalg.solve's own error (or result)
             return np.linalg.solve(a, b)
         return x
 except (ImportError, AttributeError):  # pragma: no cover - another NumPy layout
@@ -252,9 +252,9 @@ class TorqueLoop:
     def update_projector(self) -> None:
         """P = Jᵀ (J Jᵀ + λ² I)⁻¹ J (nv, nv) of the current J (refreshed once per control step)."""
         jac = self.jacobian_
-        gram = jac @ jac.T
+        gram = jac.dot(jac.T)  # the BLAS call of jac @ jac.T (syrk), without the ufunc machinery
         gram += self._ridge
-        self.projector_[:] = jac.T @ _solve(gram, jac)
+        np.dot(jac.T, _solve(gram, jac), out=self.projector_)
 
     def kernel_call(self) -> tuple:
         """(kernel, arguments) of one :meth:`substep` after its Jacobian update and noise scaling.

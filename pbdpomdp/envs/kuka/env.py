@@ -32,6 +32,7 @@ from typing import Any, Callable
 import mujoco
 import numpy as np
 from dm_control import mujoco as dm_mujoco
+from dm_control.mujoco import engine as dm_engine
 from dm_control.mujoco import wrapper
 from dm_control.rl import control
 from dm_env import specs
@@ -69,6 +70,32 @@ def _all_finite(*arrays: np.ndarray) -> bool:
             if not isfinite(value):
                 return False
     return True
+
+
+class _WarningCheck:
+    """Context of :meth:`SocketPhysics._warning_check`: dm_control's ``check_invalid_state`` in effect."""
+
+    __slots__ = ("physics", "before")
+
+    def __init__(self, physics: "SocketPhysics") -> None:
+        self.physics = physics
+
+    def __enter__(self) -> None:
+        self.before = self.physics._warnings.tolist()
+
+    def __exit__(self, kind, value, traceback) -> bool:
+        physics = self.physics
+        if kind is not None or physics._warnings.tolist() == self.before:
+            return False  # an exception passes through; no count changed: no new warning
+        np.copyto(physics._warnings_before, self.before)
+        np.greater(physics._warnings, physics._warnings_before, out=physics._new_warnings)
+        if any(physics._new_warnings):
+            names = np.compress(physics._new_warnings, list(mujoco.mjtWarning.__members__))
+            message = dm_engine._INVALID_PHYSICS_STATE.format(warning_names=", ".join(names))
+            if physics._warnings_cause_exception:
+                raise control.PhysicsError(message)
+            dm_engine.logging.warning(message)
+        return False
 
 
 class SocketPhysics(dm_mujoco.Physics):
@@ -139,6 +166,9 @@ class SocketPhysics(dm_mujoco.Physics):
         self._site_mat = data.site_xmat[self._site]
         self._holes = [hole[1:].tolist() for hole in np.asarray(world.holes)]
         self._substeps: tuple | None = None  # (nstep, noise, φ, ν buffers (nstep, 6), kernel, argument tuples)
+        self._light_warning_check = all(hasattr(self, name) for name in (
+            "_warnings", "_warnings_before", "_new_warnings", "_warnings_cause_exception")) and hasattr(
+            dm_engine, "_INVALID_PHYSICS_STATE")
 
     def _substep_calls(self, nstep: int) -> tuple:
         """Buffers and kernel arguments of the ``nstep`` substeps of a control step (built once per nstep).
@@ -225,7 +255,7 @@ class SocketPhysics(dm_mujoco.Physics):
         jac_site, step1, step2 = mujoco.mj_jacSite, mujoco.mj_step1, mujoco.mj_step2
         jacp, jacr, site = loop._jacp, loop._jacr, loop.site_id
         try:
-            with self.check_invalid_state():
+            with self._warning_check():
                 loop.update_jacobian(data)
                 loop.update_projector()
                 for k, arguments in enumerate(calls):
@@ -256,6 +286,17 @@ class SocketPhysics(dm_mujoco.Physics):
             # np.max's answer: NaN (never above the limit) if any entry is NaN
             if max(speeds) > _RUNAWAY_SPEED and not any(v != v for v in speeds):
                 self._fail(f"runaway plug velocity {np.abs(twist).max():.3g}")
+
+    def _warning_check(self):
+        """``check_invalid_state()``: a PhysicsError at exit if a MuJoCo warning count rose inside.
+
+        Where dm_control's Physics has the fields its own check uses, a lighter twin of it: the counts
+        compared as Python lists, dm_control's test (and message, and its ``suppress_physics_errors``
+        logging) run only when they changed.
+        """
+        if self._light_warning_check:
+            return _WarningCheck(self)
+        return self.check_invalid_state()
 
     def _end_substeps(self, scaled: np.ndarray, phis: np.ndarray, twists: np.ndarray) -> None:
         """The loop's noise, φ and ν buffers as its own substep leaves them: the last substep's."""

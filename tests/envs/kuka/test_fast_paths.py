@@ -223,3 +223,97 @@ def test_control_steps_equal_the_reference_step(name):
                                            [physics.saturated_, physics.failure_ is not None]]))
     assert np.asarray(rows[0]).tobytes() == np.asarray(rows[1]).tobytes()
     assert touched > 0  # the socket's edge was reached
+
+
+# -- MuJoCo's warnings ---------------------------------------------------------------------------------
+def _bump_warning(physics, index):
+    physics.data.ptr.warning[index].number += 1
+
+
+def _warning_messages(physics, enter):
+    """What a check says (or raises) around: nothing, one new warning, two, one suppressed, an error."""
+    from dm_control.rl import control
+
+    said = []
+    with enter():
+        pass  # no new warning
+    for bumps in ((2,), (0, 3)):
+        with pytest.raises(control.PhysicsError) as raised:
+            with enter():
+                for index in bumps:
+                    _bump_warning(physics, index)
+        said.append(str(raised.value))
+    with physics.suppress_physics_errors():
+        with enter():  # logged, not raised
+            _bump_warning(physics, 1)
+    with pytest.raises(KeyError):  # another error passes through unchanged
+        with enter():
+            _bump_warning(physics, 2)
+            raise KeyError("x")
+    physics.data.ptr.warning[3].number = 0
+    with enter():  # a count that fell is no new warning
+        pass
+    return said
+
+
+def test_the_warning_check_is_dm_controls(env):
+    physics = env.physics
+    assert physics._light_warning_check
+    light = _warning_messages(physics, physics._warning_check)
+    assert light == _warning_messages(physics, physics.check_invalid_state)
+    assert "Physics state is invalid" in light[0]
+
+
+def test_an_unstable_run_fails_as_with_the_reference_step():
+    from pbdpomdp.envs.kuka import ImpedanceGains
+
+    gains = ImpedanceGains(damping=(1e6, 1e6, 1e6, 500.0, 500.0, 500.0))
+    runs = []
+    for reference in (False, True):
+        env = make_env("kuka-socket", seed=0, gains=gains)
+        if reference:
+            env.physics.step = types.MethodType(_reference_step, env.physics)
+        env.reset()
+        out = []
+        for _ in range(100):
+            ts = env.step(np.array([0.0, 0.01, 0.0]))
+            out.append((ts.observation["wrench"].tobytes(), ts.observation["true_position"].tobytes(),
+                        env.physics.step_wrench_.tobytes(), env.physics.step_twist_.tobytes(), env.failure_reason))
+            if ts.last():
+                break
+        runs.append(out)
+    assert runs[0] == runs[1]
+    assert runs[0][-1][-1]  # it failed
+
+
+def test_a_mujoco_warning_fails_the_step_as_with_the_reference_step(monkeypatch):
+    """A warning raised inside a control step: the same failure, sums and observations as before."""
+    import mujoco
+
+    original = mujoco.mj_step1
+    runs = []
+    for reference in (False, True):
+        calls = [0]
+
+        def step1(model, data, calls=calls):
+            original(model, data)
+            calls[0] += 1
+            if calls[0] == 437:  # in the middle of a control step, after the tare
+                data.warning[2].number += 1
+
+        monkeypatch.setattr(mujoco, "mj_step1", step1)
+        env = make_env("handheld-socket", seed=5)
+        if reference:
+            env.physics.step = types.MethodType(_reference_step, env.physics)
+        env.reset()
+        out = []
+        for _ in range(60):
+            ts = env.step(np.array([-0.01, 0.01, 0.0]))
+            out.append((ts.observation["wrench"].tobytes(), env.physics.step_wrench_.tobytes(),
+                        env.physics.step_twist_.tobytes(), env.physics.loop.wrench_.tobytes(), env.failure_reason))
+            if ts.last():
+                break
+        runs.append(out)
+    monkeypatch.setattr(mujoco, "mj_step1", original)
+    assert runs[0] == runs[1]
+    assert "MuJoCo reported an invalid state" in runs[0][-1][-1]
