@@ -369,9 +369,12 @@ class SocketPhysics(dm_mujoco.Physics):
         """(velocity (3,), angular velocity (3,), wrench (6,)) of the last control step, with noise."""
         if self.failure_ is not None and self._last_good is not None:
             return tuple(a.copy() for a in self._last_good)
-        noise = self.rng.standard_normal(6)
-        velocity = self.step_twist_[:3] + self.noise.velocity * noise[:3]
-        angular = self.step_twist_[3:] + self.noise.angular_velocity * noise[3:]
+        noise = self.rng.standard_normal(6).tolist()
+        twist = self.step_twist_.tolist()
+        linear, turning = self.noise.velocity, self.noise.angular_velocity
+        # twist + σ ε in Python floats: the same product and sum per entry as the array expression
+        velocity = np.array([twist[i] + linear * noise[i] for i in range(3)])
+        angular = np.array([twist[i] + turning * noise[i] for i in range(3, 6)])
         wrench = self.step_wrench_.copy()
         if not _all_finite(velocity, angular, wrench):
             velocity, angular, wrench = np.zeros(3), np.zeros(3), np.zeros(6)

@@ -317,3 +317,28 @@ def test_a_mujoco_warning_fails_the_step_as_with_the_reference_step(monkeypatch)
     monkeypatch.setattr(mujoco, "mj_step1", original)
     assert runs[0] == runs[1]
     assert "MuJoCo reported an invalid state" in runs[0][-1][-1]
+
+
+def test_measurement_equals_the_array_code(env):
+    physics = env.physics
+    rng = np.random.default_rng(6)
+    saved = physics.rng, physics.failure_
+    try:
+        physics.failure_ = None
+        for k in range(500):
+            physics.step_twist_[:] = rng.normal(size=6) * 10.0 ** rng.integers(-6, 1)
+            physics.step_wrench_[:] = rng.normal(size=6) * 3.0
+            if k % 50 == 0:
+                physics.step_twist_[k % 6] = [np.nan, np.inf, -0.0][k % 3]
+            physics.rng = np.random.default_rng(k)
+            got = physics.measurement()
+            noise = np.random.default_rng(k).standard_normal(6)
+            velocity = physics.step_twist_[:3] + physics.noise.velocity * noise[:3]
+            angular = physics.step_twist_[3:] + physics.noise.angular_velocity * noise[3:]
+            wrench = physics.step_wrench_.copy()
+            if not (np.all(np.isfinite(velocity)) and np.all(np.isfinite(angular)) and np.all(np.isfinite(wrench))):
+                velocity, angular, wrench = np.zeros(3), np.zeros(3), np.zeros(6)
+            for a, b in zip(got, (velocity, angular, wrench)):
+                assert a.dtype == np.float64 and a.tobytes() == b.tobytes()
+    finally:
+        physics.rng, physics.failure_ = saved
