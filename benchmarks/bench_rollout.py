@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import subprocess
 import sys
@@ -141,6 +142,110 @@ def record(prefix: str, pols: dict, steps: int) -> None:
         print(f"recorded {prefix}_{name.lower()}.npz")
 
 
+DEMOS = "/work/lead/learn/demos.npz"
+#: Demonstrations replayed by the identity check: the first socket-A ones of ``DEMOS``.
+REPLAY_DEMOS = 10
+
+
+def study_conditions() -> list:
+    """The studies' conditions: exp1's three starts, exp2's believed starts, a moved socket."""
+    from pbdpomdp.studies import exp1, exp2
+    from pbdpomdp.studies.search import Condition
+
+    return [*exp1.conditions(), *exp2.conditions(), Condition("Moved", (0.45, 0.15, 0.125), socket_position=(0.25, 0.15))]
+
+
+def study_results(pols: dict) -> dict[str, dict]:
+    """``search_rollout`` (full 8,000-step budget) of every policy and a recorded noisy-greedy demonstrator
+    on every :func:`study_conditions` condition: {"<policy> <condition>": result}."""
+    from pbdpomdp.studies.search import RolloutSettings, search_rollout
+
+    runs = {**pols, "noisy-greedy": make_policy("noisy-greedy")}
+    out = {}
+    for i, condition in enumerate(study_conditions()):
+        for name, policy in runs.items():
+            params = {"policy": policy, "condition": condition, "settings": RolloutSettings()}
+            if name == "noisy-greedy":
+                params["record"] = True
+            out[f"{name} {condition.name}"] = search_rollout(params, np.random.default_rng(100 + i))
+    return out
+
+
+def replayed_beliefs(path: str = DEMOS, count: int = REPLAY_DEMOS) -> list[np.ndarray]:
+    """The beliefs of the first ``count`` socket-A demonstrations of ``path`` replayed through the studies' PMF."""
+    from pbdpomdp.io.dataset import DemoSet
+    from pbdpomdp.studies.search import search_grid
+
+    demos = DemoSet.load(path).select(socket="A")[:count]
+    filt = PointMassFilter(World.default("A"), search_grid(), active_threshold=ACTIVE_THRESHOLD)
+    return [demo.with_beliefs(filt).belief for demo in demos]
+
+
+def _split(result: dict) -> tuple[dict, dict[str, np.ndarray]]:
+    """(JSON part, recorded arrays) of one search_rollout result."""
+    result = dict(result)
+    return result, result.pop("recording", {})
+
+
+def record_studies(prefix: str, pols: dict) -> None:
+    arrays, results = {}, {}
+    for key, result in study_results(pols).items():
+        results[key], recording = _split(result)
+        for name, value in recording.items():
+            arrays[f"{key}|{name}"] = value
+    np.savez(f"{prefix}_studies.npz", results=np.array(json.dumps(results)), **arrays)
+    print(f"recorded {prefix}_studies.npz")
+    beliefs = replayed_beliefs()
+    np.savez(f"{prefix}_replay.npz", **{f"demo{i}": b for i, b in enumerate(beliefs)})
+    print(f"recorded {prefix}_replay.npz")
+
+
+def compare_studies(prefix: str, pols: dict) -> bool:
+    """search_rollout results and replayed beliefs against ``--record``'s: every float equal."""
+    ok = True
+    with np.load(f"{prefix}_studies.npz", allow_pickle=False) as data:
+        saved = {k: data[k] for k in data.files}
+    old_results = json.loads(str(saved.pop("results")[()]))
+    worst = 0.0
+    now = study_results(pols)
+    if sorted(now) != sorted(old_results):
+        print("  study rollouts: other keys")
+        return False
+    for key, result in now.items():
+        result, recording = _split(result)
+        a, b = _flat(result), _flat(old_results[key])
+        if len(a) != len(b) or any(type(x) is not type(y) for x, y in zip(a, b)):
+            print(f"  {key}: search_rollout results differ in structure")
+            ok = False
+            continue
+        for x, y in zip(a, b):
+            if isinstance(x, float):
+                if not (x == y or (math.isnan(x) and math.isnan(y))):
+                    worst = max(worst, abs(x - y)) if math.isfinite(x - y) else math.inf
+                    ok = False
+            elif x != y:
+                print(f"  {key}: search_rollout results differ ({x!r} != {y!r})")
+                ok = False
+        for name, value in recording.items():
+            ref = saved.pop(f"{key}|{name}")
+            if ref.shape != value.shape or not np.array_equal(ref, value):
+                print(f"  {key}: recorded {name} differs")
+                ok = False
+    if saved:
+        print(f"  recordings missing now: {sorted(saved)[:4]}")
+        ok = False
+    print(f"studies  {len(now)} search_rollout results (8,000-step budget), max |difference| {worst:.3g}"
+          f" -> {'identical' if ok else 'DIFFERENT'}")
+    with np.load(f"{prefix}_replay.npz", allow_pickle=False) as data:
+        ref = [data[f"demo{i}"] for i in range(len(data.files))]
+    beliefs = replayed_beliefs()
+    same = len(ref) == len(beliefs) and all(r.shape == b.shape and np.array_equal(r, b) for r, b in zip(ref, beliefs))
+    diff = max((float(np.max(np.abs(r - b))) for r, b in zip(ref, beliefs) if r.shape == b.shape), default=0.0)
+    print(f"replay   {sum(len(b) for b in beliefs)} beliefs of {len(beliefs)} demonstrations, max |difference| "
+          f"{diff:.3g} -> {'identical' if same else 'DIFFERENT'}")
+    return ok and same
+
+
 def _flat(value):
     if isinstance(value, dict):
         return [x for k in sorted(value) for x in _flat(value[k])]
@@ -178,16 +283,16 @@ def compare(prefix: str, pols: dict, steps: int) -> bool:
         else:
             for x, y in zip(a, b):
                 if isinstance(x, float):
-                    if abs(x - y) > 1e-9:
+                    if x != y:
                         ok = False
                         worst = max(worst, abs(x - y))
                         where = "search_rollout result"
                 elif x != y:
                     ok = False
                     print(f"  {name}: search_rollout results differ ({x!r} != {y!r})")
-        ok = ok and worst <= 1e-9
+        ok = ok and worst == 0.0
         print(f"{name:8s} max |difference| {worst:.3g} {('(' + where + ')') if where else ''}"
-              f" -> {'identical to 1e-9' if worst <= 1e-9 else 'DIFFERENT'}")
+              f" -> {'identical' if worst == 0.0 else 'DIFFERENT'}")
     return ok
 
 
@@ -248,10 +353,14 @@ def main() -> None:
     parser.add_argument("--compare", metavar="PREFIX", help="compare with trajectories written by --record")
     args = parser.parse_args()
     if args.record:
-        record(args.record, policies(args.policy), 2000)
+        pols = policies(args.policy)
+        record(args.record, pols, 2000)
+        record_studies(args.record, pols)
         return
     if args.compare:
-        raise SystemExit(0 if compare(args.compare, policies(args.policy), 2000) else 1)
+        pols = policies(args.policy)
+        traces_ok = compare(args.compare, pols, 2000)
+        raise SystemExit(0 if compare_studies(args.compare, pols) and traces_ok else 1)
     ours = measure(args.policy, args.steps, args.repeat)
     if args.json:
         print(json.dumps(ours))
