@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     socket_a.save(out / "socket_a_demonstrations.npz")
 
     print(f"[4/5] learning GMM and Q-EM from {len(socket_a)} socket-A demonstrations ...", flush=True)
-    learned = learn_gmm_qem(socket_a, args.seed)
+    learned = learn_gmm_qem(socket_a, args.seed, n_jobs=args.workers)
     learned["GMM"].save(out / "policy_gmm.npz")
     learned["Q-EM"].save(out / "policy_qem.npz")
 

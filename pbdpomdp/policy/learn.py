@@ -51,6 +51,7 @@ __all__ = [
     "LearnConfig",
     "LearnResult",
     "PolicyData",
+    "learn_policies",
     "learn_policy",
     "learn_wrench_policy",
     "policy_data",
@@ -348,6 +349,37 @@ def learn_policy(
         metadata["critic"] = {"sweeps": critic.n_sweeps_, "converged": critic.converged_,
                               "residual": critic.residuals_[-1], "rounds": config.rounds}
     return LearnResult(GMMPolicy(model, metadata=metadata), method, data, critic, weights, bic)
+
+
+def learn_policies(
+    demos: Any,
+    jobs: Iterable[tuple[str, np.random.Generator]],
+    *,
+    config: LearnConfig | None = None,
+    teachers: Iterable[int] | None = None,
+    n_jobs: int = 1,
+) -> list[LearnResult]:
+    """:func:`learn_policy` for each (method, generator) of ``jobs``, in that order.
+
+    With ``n_jobs`` > 1 the jobs run in joblib worker processes at once: the critic of Q-EM
+    (single-threaded) then overlaps the GMM's EM. Each job draws from its own generator (pickled with
+    its state), so the policies are those of the serial run whatever ``n_jobs``.
+    """
+    jobs = [(str(method), rng) for method, rng in jobs]
+    for method, rng in jobs:
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(f"each job needs its own np.random.Generator, got {type(rng).__name__}")
+    if not (isinstance(n_jobs, (int, np.integer)) and not isinstance(n_jobs, bool) and n_jobs >= 1):
+        raise ValueError(f"n_jobs must be a positive int, got {n_jobs!r}")
+    teachers = None if teachers is None else tuple(int(t) for t in teachers)
+    if n_jobs == 1 or len(jobs) < 2:
+        return [learn_policy(demos, m, rng=r, config=config, teachers=teachers) for m, r in jobs]
+    from joblib import Parallel, delayed
+
+    return list(Parallel(n_jobs=min(n_jobs, len(jobs)))(
+        delayed(learn_policy)(demos, m, rng=r, config=config, teachers=teachers) for m, r in jobs))
 
 
 def learn_wrench_policy(

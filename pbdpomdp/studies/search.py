@@ -305,31 +305,33 @@ def learned_policies(seed: int, trials_per_socket: int, teachers: tuple[int, ...
     """GMM and Q-EM policies learned from the simulated teachers' socket-A demonstrations.
 
     Cached per process by (seed, trials_per_socket, teachers, weight_rescaling, em_samples): ``n_jobs`` only
-    sets how the teachers' protocol runs.
+    sets how the teachers' protocol and the learning run.
     """
     teachers = None if teachers is None else tuple(int(t) for t in teachers)
     key = (int(seed), int(trials_per_socket), teachers, weight_rescaling, int(em_samples))
 
     def learn() -> dict[str, Any]:
         demos = teacher_demonstrations(seed, trials_per_socket, n_jobs).select(socket="A")
-        return learn_gmm_qem(demos, seed, teachers, weight_rescaling, em_samples)
+        return learn_gmm_qem(demos, seed, teachers, weight_rescaling, em_samples, n_jobs=n_jobs)
 
     return _POLICIES.get(key, learn)
 
 
 
 def learn_gmm_qem(demos, seed: int, teachers: tuple[int, ...] | None = None,
-                  weight_rescaling: str = WEIGHT_RESCALING, em_samples: int = EM_SAMPLES) -> dict[str, Any]:
-    """GMM (EM) and Q-EM (critic + TD-weighted EM) policies from demonstrations with beliefs.
+                  weight_rescaling: str = WEIGHT_RESCALING, em_samples: int = EM_SAMPLES,
+                  n_jobs: int = 1) -> dict[str, Any]:
+    """GMM (EM) and Q-EM (critic + TD-weighted EM) policies from demonstrations with beliefs, the two
+    side by side on ``n_jobs`` > 1 processes (the same policies whatever ``n_jobs``).
 
     Returns {"GMM": policy, "Q-EM": policy, "gmm_result": LearnResult, "qem_result": LearnResult}.
     """
-    from pbdpomdp.policy.learn import learn_policy
+    from pbdpomdp.policy.learn import learn_policies
 
     config = study_learn_config(demos, weight_rescaling, em_samples)
     gmm_rng, qem_rng = np.random.default_rng(np.random.SeedSequence([seed, 46])).spawn(2)
-    gmm = learn_policy(demos, "gmm", rng=gmm_rng, config=config, teachers=teachers)
-    qem = learn_policy(demos, "qem", rng=qem_rng, config=config, teachers=teachers)
+    gmm, qem = learn_policies(demos, [("gmm", gmm_rng), ("qem", qem_rng)], config=config, teachers=teachers,
+                              n_jobs=n_jobs)
     return {"GMM": gmm.policy, "Q-EM": qem.policy, "gmm_result": gmm, "qem_result": qem}
 
 

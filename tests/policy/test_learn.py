@@ -9,7 +9,7 @@ from pbdpomdp.cli import main
 from pbdpomdp.io.dataset import Demonstration, DemoSet
 from pbdpomdp.policy.control import GMMPolicy, WrenchPolicy
 from pbdpomdp.policy.critic import CriticConfig
-from pbdpomdp.policy.learn import LearnConfig, learn_policy, learn_wrench_policy, policy_data
+from pbdpomdp.policy.learn import LearnConfig, learn_policies, learn_policy, learn_wrench_policy, policy_data
 
 DT = 0.05
 SOCKET = np.array([0.0, 0.1, -0.05])
@@ -155,6 +155,26 @@ def test_learn_with_bic(demos):
     result = learn_policy(demos, "qem", rng=0, config=config)
     assert set(result.bic) == {1, 2, 3}
     assert result.policy.model.n_components_ == min(result.bic, key=result.bic.get)
+
+
+def test_learn_policies_side_by_side_gives_the_serial_policies(demos):
+    def jobs():
+        gmm_rng, qem_rng = np.random.default_rng(7).spawn(2)
+        return [("gmm", gmm_rng), ("qem", qem_rng)]
+
+    serial = learn_policies(demos, jobs(), config=CONFIG)
+    parallel = learn_policies(demos, jobs(), config=CONFIG, n_jobs=2)
+    assert [r.method for r in parallel] == ["gmm", "qem"]
+    for a, b in zip(serial, parallel):
+        for name in ("weights_", "means_", "covariances_"):
+            np.testing.assert_array_equal(getattr(a.policy.model, name), getattr(b.policy.model, name))
+    np.testing.assert_array_equal(serial[1].weights, parallel[1].weights)
+    with pytest.raises(ValueError, match="method"):
+        learn_policies(demos, [("em", np.random.default_rng(0))])
+    with pytest.raises(ValueError, match="Generator"):
+        learn_policies(demos, [("gmm", 0)])
+    with pytest.raises(ValueError, match="n_jobs"):
+        learn_policies(demos, jobs(), n_jobs=0)
 
 
 def test_learn_refuses_bad_arguments(demos):
