@@ -23,6 +23,26 @@ directory, each in its own subprocess running this script with ``--json``; the t
 round (``--repeat`` rounds, the best of each kept), so that both see the same load of the shared
 machine.
 
+Measured against e1132e6 (the code before the control step's Python overhead was cut; results
+bit-identical) with ``--peer e1132e6 --seconds 10 --repeat 5`` on the shared 2-core machine (load
+average 3-4; two runs, CPU ms per control step, current / peer):
+
+    ==============================  ===================  ===================  =============
+    scenario                        run 1                run 2                speed-up
+    ==============================  ===================  ===================  =============
+    kuka-socket free                0.287 / 0.658        0.309 / 0.736        2.3-2.4x
+    kuka-socket contact             0.595 / 0.968        0.640 / 1.215        1.6-1.9x
+    kuka-socket search              0.591 / 0.893        0.611 / 1.232        1.5-2.0x
+    handheld-socket                 0.524 / 0.896        0.593 / 0.934        1.6-1.7x
+    kuka-socket contact, NumPy twin 1.823 / 2.039        1.717 / 1.938        1.1x
+    robot_rollout (whole step)      0.748 / 1.164        0.737 / 1.217        1.6x
+    robot_rollout, env.step share   0.311 / 0.634        0.314 / 0.718        2.0-2.3x
+    ==============================  ===================  ===================  =============
+
+What is left of a step: MuJoCo's mj_step1/mj_step2 (about half of a contact step at 1 ms, 10 substeps),
+the numba kernel's dispatch (24 arguments, ~4 us a call), mj_jacSite, the projector's LAPACK solve,
+the noise draws and the observation's arrays.
+
 Run: ``/work/venv/bin/python benchmarks/bench_kuka.py [--seconds 10] [--repeat 3] [--peer COMMIT]``.
 """
 from __future__ import annotations
