@@ -169,13 +169,22 @@ def diffuse_blocked_numpy(src, dst, free, n_blocked, a, bbox):
 
 @njit(cache=True)
 def zero_outside(array, outer, inner):
-    """Zero the cells of index box ``outer`` that are not in index box ``inner``."""
+    """Zero the cells of index box ``outer`` that are not in index box ``inner``.
+
+    A row (i, j) that crosses ``inner`` is zeroed on its two ends only: the cells inside ``inner``
+    (most of them: the active region rarely shrinks much) are not visited.
+    """
     for i in range(outer[0], outer[1]):
+        row_i = inner[0] <= i < inner[1]
         for j in range(outer[2], outer[3]):
-            for k in range(outer[4], outer[5]):
-                if inner[0] <= i < inner[1] and inner[2] <= j < inner[3] and inner[4] <= k < inner[5]:
-                    continue
-                array[i, j, k] = 0.0
+            if row_i and inner[2] <= j < inner[3]:
+                for k in range(outer[4], min(inner[4], outer[5])):
+                    array[i, j, k] = 0.0
+                for k in range(max(inner[5], outer[4]), outer[5]):
+                    array[i, j, k] = 0.0
+            else:
+                for k in range(outer[4], outer[5]):
+                    array[i, j, k] = 0.0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -215,50 +224,58 @@ def scale_crop(pdf, scale, threshold, crop, bbox):
 
     With ``crop``, the new index box is the bounding box of the cells holding at least ``threshold``
     and every cell of ``bbox`` outside it is zeroed. Returns (new bbox (6,) int64, dropped mass).
+    The cells are visited (and the dropped mass summed) in C order; the box is tracked per row in
+    scalars, and the zeroing pass visits only the cells outside the new box.
     """
-    lo = np.array([bbox[1], bbox[3], bbox[5]])
-    hi = np.array([bbox[0] - 1, bbox[2] - 1, bbox[4] - 1])
+    lo0, lo1, lo2 = bbox[1], bbox[3], bbox[5]
+    hi0, hi1, hi2 = bbox[0] - 1, bbox[2] - 1, bbox[4] - 1
     dropped = 0.0
     for i in range(bbox[0], bbox[1]):
         for j in range(bbox[2], bbox[3]):
+            first = bbox[5]
+            last = bbox[4] - 1
             for k in range(bbox[4], bbox[5]):
                 v = pdf[i, j, k] * scale
                 if v < DENORMAL_FLUSH:
                     dropped += v
                     v = 0.0
                 pdf[i, j, k] = v
-                if crop and v >= threshold:
-                    if i < lo[0]:
-                        lo[0] = i
-                    if i > hi[0]:
-                        hi[0] = i
-                    if j < lo[1]:
-                        lo[1] = j
-                    if j > hi[1]:
-                        hi[1] = j
-                    if k < lo[2]:
-                        lo[2] = k
-                    if k > hi[2]:
-                        hi[2] = k
+                if v >= threshold:
+                    if k < first:
+                        first = k
+                    last = k
+            if crop and last >= first:
+                if i < lo0:
+                    lo0 = i
+                hi0 = i
+                if j < lo1:
+                    lo1 = j
+                if j > hi1:
+                    hi1 = j
+                if first < lo2:
+                    lo2 = first
+                if last > hi2:
+                    hi2 = last
     out = np.empty(6, dtype=np.int64)
-    if not crop:
+    if not crop or hi0 < lo0:  # no crop, or nothing above threshold: keep the box as it is
         for a in range(6):
             out[a] = bbox[a]
         return out, dropped
-    if hi[0] < lo[0]:  # nothing above threshold: keep the box as it is
-        for a in range(6):
-            out[a] = bbox[a]
-        return out, dropped
-    for a in range(3):
-        out[2 * a] = lo[a]
-        out[2 * a + 1] = hi[a] + 1
+    out[0], out[1], out[2], out[3], out[4], out[5] = lo0, hi0 + 1, lo1, hi1 + 1, lo2, hi2 + 1
     for i in range(bbox[0], bbox[1]):
+        row_i = out[0] <= i < out[1]
         for j in range(bbox[2], bbox[3]):
-            for k in range(bbox[4], bbox[5]):
-                if out[0] <= i < out[1] and out[2] <= j < out[3] and out[4] <= k < out[5]:
-                    continue
-                dropped += pdf[i, j, k]
-                pdf[i, j, k] = 0.0
+            if row_i and out[2] <= j < out[3]:
+                for k in range(bbox[4], out[4]):
+                    dropped += pdf[i, j, k]
+                    pdf[i, j, k] = 0.0
+                for k in range(out[5], bbox[5]):
+                    dropped += pdf[i, j, k]
+                    pdf[i, j, k] = 0.0
+            else:
+                for k in range(bbox[4], bbox[5]):
+                    dropped += pdf[i, j, k]
+                    pdf[i, j, k] = 0.0
     return out, dropped
 
 
@@ -426,7 +443,8 @@ def compress_stats(pdf, bbox, lower, resolution, with_plogp, rtol):
     moments of :func:`moments` (to round-off: the sums are reordered so that they vectorise) and the
     index of :func:`map_index` (exactly: the tied set and its integer index sums do not depend on the
     order). Pass 1: total, first moments, maximum; pass 2: covariance, the tied set's count and index
-    sum; pass 3: the tied cell nearest the tied set's centroid.
+    sum; pass 3: the tied cell nearest the tied set's centroid (skipped when only one cell is tied: the
+    centroid is that cell).
     """
     i0, i1, j0, j1, k0, k1 = bbox[0], bbox[1], bbox[2], bbox[3], bbox[4], bbox[5]
     total = 0.0
@@ -514,7 +532,13 @@ def compress_stats(pdf, bbox, lower, resolution, with_plogp, rtol):
     c0 /= count
     c1 /= count
     c2 /= count
-    best = _nearest_tied(pdf, bbox, level, c0, c1, c2)
+    if count == 1.0:  # one tied cell (the usual case): it is the centroid, exactly (integer sums)
+        best = np.empty(3, dtype=np.int64)
+        best[0] = np.int64(c0)
+        best[1] = np.int64(c1)
+        best[2] = np.int64(c2)
+    else:
+        best = _nearest_tied(pdf, bbox, level, c0, c1, c2)
     return total, mean, cov, plogp, peak, best
 
 
