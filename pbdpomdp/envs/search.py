@@ -49,6 +49,7 @@ START_REGION = ((0.40, -0.40, 0.05), (0.50, 0.40, 0.20))
 SUCCESS_REWARD = 100.0
 _NOISE_BLOCK = 1024  # steps of pre-drawn standard normals
 C_MARGIN = 1e-9  # m, how far in front of a face a blocked move stops
+_MID = dm_env.StepType.MID
 
 
 def _triple(value: Any, name: str) -> tuple[float, float, float]:
@@ -311,10 +312,13 @@ class SearchEnv(dm_env.Environment):
         if self._needs_reset:
             return self.reset()
         command = self._command
-        try:
-            array = np.asarray(action, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"action must be a numeric (3,) or (6,) velocity, got {action!r}") from None
+        if type(action) is np.ndarray and action.dtype == np.float64 and action.shape == (3,):
+            array = action  # the controller's command: no conversion
+        else:
+            try:
+                array = np.asarray(action, dtype=float)
+            except (TypeError, ValueError):
+                raise ValueError(f"action must be a numeric (3,) or (6,) velocity, got {action!r}") from None
         if array.shape == (3,):
             command[:] = array
         elif array.shape == (6,):
@@ -338,7 +342,7 @@ class SearchEnv(dm_env.Environment):
         if self._steps >= self.config.max_steps:
             self._needs_reset = True
             return dm_env.truncation(reward, observation)
-        return dm_env.transition(reward, observation)
+        return dm_env.TimeStep(_MID, reward, 1.0, observation)  # dm_env.transition(reward, observation)
 
     def observation_spec(self) -> dict[str, specs.Array]:
         return {

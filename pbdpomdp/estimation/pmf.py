@@ -41,7 +41,7 @@ from scipy import ndimage
 
 from pbdpomdp.estimation import _kernels as K
 from pbdpomdp.estimation.base import Belief, Grid, check_dt, check_filter_options, check_feature, check_velocity
-from pbdpomdp.estimation.compress import compress, displaced, full_bbox, hpd_mass
+from pbdpomdp.estimation.compress import _widened_entropy, compress, displaced, full_bbox, hpd_mass
 from pbdpomdp.estimation.models import ContactLikelihood, MotionModel
 from pbdpomdp.world import Box, World
 
@@ -250,6 +250,29 @@ class PointMassFilter:
         if self._cached is None:  # the masses changed since the last belief
             self._cached = compress(self._pdf, self.grid, bbox=self.bbox_, entropy=self.entropy)
         return displaced(self._cached, self._offset * res, self._pending * res**2, self.entropy)
+
+    def _belief_floats(self) -> tuple[float, float, float, float, tuple]:
+        """:meth:`belief`'s [x̂^MAP, H] as floats after a reset, and what :meth:`_belief_from` builds that
+        belief from (the per-step path of SearchAgent and of the demonstrations' replay).
+
+        The same floats as ``belief()``: the offset times the resolution and the map position plus it,
+        one IEEE operation each, and the widened entropy of :func:`~pbdpomdp.estimation.compress.displaced`.
+        """
+        res = self.grid.resolution
+        cached = self._cached
+        if cached is None:  # the masses changed since the last belief
+            cached = self._cached = compress(self._pdf, self.grid, bbox=self.bbox_, entropy=self.entropy)
+        ox, oy, oz = self._offset.tolist()
+        ox, oy, oz = ox * res, oy * res, oz * res
+        variance = self._pending * res**2
+        x, y, z = cached.map_position.tolist()
+        h = _widened_entropy(cached, variance) if self.entropy == "gaussian" else cached.entropy
+        return x + ox, y + oy, z + oz, h, (cached, ox, oy, oz, variance)
+
+    def _belief_from(self, parts: tuple) -> Belief:
+        """The Belief ``belief()`` returned when :meth:`_belief_floats` gave ``parts``."""
+        cached, ox, oy, oz, variance = parts
+        return displaced(cached, np.array([ox, oy, oz]), variance, self.entropy)
 
     # -- inspection ---------------------------------------------------------------------------
     @property

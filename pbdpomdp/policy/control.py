@@ -43,10 +43,12 @@ the limit instead of stopping; ``tangent_floor`` > 0 lets the speed nu apply to 
 on a surface (``nu t / max(||t||, floor)``), x being force-controlled there; ``lift_priority``
 keeps the regulation toward 3 N from cancelling the lift while an edge is climbed.
 
-**Per-step cost.** ``SearchAgent.act`` validates the observation once and then calls the filter,
-the policy and the controller through private shortcuts that skip re-validating (the same results
-as their public methods); the GMM direction (conditional, Eq. 4.5.2 and 4.5.3) is one numba kernel
-call (:mod:`pbdpomdp.policy._kernels`) and the controller works on floats.
+**Per-step cost.** ``SearchAgent.act`` validates the observation once (a float64 array of the right
+shape without a copy) and then calls the filter, the policy and the controller through private
+shortcuts that skip re-validating (the same results as their public methods); the filter's belief
+vector comes as floats and the :class:`~pbdpomdp.estimation.base.Belief` snapshot ``belief_`` is
+built only when read; the GMM direction (conditional, Eq. 4.5.2 and 4.5.3) is one numba kernel call
+(:mod:`pbdpomdp.policy._kernels`) and the controller works on floats.
 """
 from __future__ import annotations
 
@@ -58,6 +60,7 @@ from typing import Any
 
 import numpy as np
 
+from pbdpomdp.estimation.base import shortcut as _shortcut
 from pbdpomdp.policy import _kernels
 from pbdpomdp.policy.base import BasePolicy, check_belief, check_current, unit
 from pbdpomdp.policy.gmm import GaussianMixture
@@ -149,22 +152,19 @@ def _check_vector(value: Any, size: int, name: str) -> np.ndarray:
     return out
 
 
+def _floats(value: Any, size: int, name: str) -> list:
+    """``_check_vector(value, size, name).tolist()``, without the copy for a float64 ndarray of that shape."""
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (size,):
+        values = value.tolist()
+        if _all_finite(values):
+            return values
+    return _check_vector(value, size, name).tolist()
+
+
 def _check_feature(feature: Any, name: str = "feature") -> int:
     if not (isinstance(feature, (int, np.integer)) and 0 <= int(feature) <= 31):
         raise ValueError(f"{name} must be an int code in 0..31, got {feature!r}")
     return int(feature)
-
-
-def _shortcut(obj: Any, public: str, private: str) -> Any:
-    """``obj.<private>`` when the class that defines ``obj.<public>`` also defines it, else None.
-
-    The per-step shortcuts skip the validation of the public method they stand for; a subclass that
-    overrides the public method without its shortcut is called through the public method.
-    """
-    for klass in type(obj).__mro__:
-        if public in vars(klass):
-            return getattr(obj, private) if private in vars(klass) else None
-    return None
 
 
 @dataclass(frozen=True)
@@ -571,7 +571,7 @@ class SearchAgent:
     Attributes
     ----------
     belief_ : Belief
-        The filter's last belief (wall frame).
+        The filter's last belief (wall frame; built when first read after a step).
     socket_belief_ : (4,) array
         The belief vector the policy saw (socket frame).
     direction_ : (3,) array
@@ -612,14 +612,33 @@ class SearchAgent:
             if command is None:
                 def command(direction: list, wrench: list, feature: int, position: list) -> np.ndarray:
                     return controller.command(np.array(direction), np.array(wrench), feature, np.array(position))
+            predict = _shortcut(filt, "predict", "_predict_unchecked")
+            if predict is None:
+                public_predict = filt.predict
+
+                def predict(velocity: np.ndarray, dt: float) -> None:
+                    public_predict(velocity.copy(), dt)  # a copy: the observation's array is not handed out
             steps = self._steps = (
                 filt, policy, controller,
-                _shortcut(filt, "predict", "_predict_unchecked") or filt.predict,
+                predict,
                 _shortcut(filt, "update", "_update_unchecked") or filt.update,
+                _shortcut(filt, "belief", "_belief_floats"),
                 direction,
                 command,
             )
         return steps[3:]
+
+    @property
+    def belief_(self) -> Any:
+        """The filter's belief after the last :meth:`act` (built when first asked for)."""
+        belief = self.__dict__.get("_belief")
+        if belief is None:
+            parts = self.__dict__.get("_belief_parts")
+            if parts is None:
+                raise AttributeError("'SearchAgent' object has no attribute 'belief_' (act() not called yet)")
+            filt, parts = parts
+            belief = self._belief = filt._belief_from(parts)
+        return belief
 
     def reset(self, prior: Any, rng: np.random.Generator) -> None:
         """Reset the filter to ``prior`` and the policy; ``rng`` is split between them."""
@@ -648,10 +667,15 @@ class SearchAgent:
                 raise ValueError(f"observation has no {key!r} entry")
         # The observation is validated here, once; the filter, policy and controller are then called
         # through their unvalidated shortcuts (same results as their public methods).
-        velocity = _check_vector(observation["velocity"], 3, 'observation["velocity"]')
-        wrench = _check_vector(observation["wrench"], 6, 'observation["wrench"]').tolist()
-        feature = _check_feature(int(observation["feature"]), 'observation["feature"]')
-        predict, update, policy_direction, command = self._step_functions()
+        velocity = observation["velocity"]
+        if not (type(velocity) is np.ndarray and velocity.dtype == np.float64 and velocity.shape == (3,)
+                and _all_finite(velocity.tolist())):
+            velocity = _check_vector(velocity, 3, 'observation["velocity"]')
+        wrench = _floats(observation["wrench"], 6, 'observation["wrench"]')
+        feature = observation["feature"]
+        if not (type(feature) is int and 0 <= feature <= 31):
+            feature = _check_feature(int(feature), 'observation["feature"]')
+        predict, update, belief_floats, policy_direction, command = self._step_functions()
         time = observation.get("time")
         if self._last_time is None:
             dt = None if time is not None else self.controller.config.dt
@@ -664,11 +688,17 @@ class SearchAgent:
         if dt is not None:
             predict(velocity, dt)
         update(feature)
-        self.belief_ = belief = self.filter.belief()
-        x, y, z = belief.map_position.tolist()
+        if belief_floats is not None:
+            x, y, z, entropy, parts = belief_floats()
+            self._belief_parts = (self.filter, parts)
+            self._belief = None  # built from the parts when belief_ is read
+        else:
+            self._belief = belief = self.filter.belief()
+            x, y, z = belief.map_position.tolist()
+            entropy = belief.entropy
         sx, sy, sz = self._socket_floats
         position = [x - sx, y - sy, z - sz]
-        self.socket_belief_ = b = np.array([*position, belief.entropy])
+        self.socket_belief_ = b = np.array([*position, entropy])
         direction = policy_direction(b, self._current)
         values = direction.tolist() if direction.shape == (3,) else None
         if values is None or not _all_finite(values):

@@ -175,6 +175,9 @@ def search_rollout(params: dict, rng: np.random.Generator) -> dict:
     path = [last.tolist()]
     distance, first_contact, steps = 0.0, None, 0
     record = {k: [] for k in _RECORDED} if params.get("record") else None
+    surface = int(ContactFeature.SURFACE)
+    lx, ly, lz = path[0]
+    from math import sqrt
     while not step.last():
         if record is not None:
             for k in _RECORDED:
@@ -182,9 +185,13 @@ def search_rollout(params: dict, rng: np.random.Generator) -> dict:
         step = env.step(agent.act(step.observation))
         steps += 1
         position = np.asarray(step.observation["true_position"])
-        distance += float(np.linalg.norm(position - last))
-        last = position
-        if first_contact is None and int(step.observation["feature"]) & ContactFeature.SURFACE:
+        # ||position - last|| in floats: the same sum of squares, in the same order, as np.linalg.norm's
+        # dot product of a 3-vector (tests/envs/test_search.py checks it).
+        x, y, z = position.tolist()
+        dx, dy, dz = x - lx, y - ly, z - lz
+        distance += sqrt(dx * dx + dy * dy + dz * dz)
+        last, lx, ly, lz = position, x, y, z
+        if first_contact is None and int(step.observation["feature"]) & surface:
             first_contact = position.tolist()
         if steps % settings.path_stride == 0:
             path.append(position.tolist())

@@ -361,3 +361,66 @@ def test_workspace_bound_on_the_wall_plane_does_not_let_the_plug_under_the_socke
         position = ts.observation["true_position"]
         assert position[2] == pytest.approx(0.0425, abs=1e-6)  # resting on the socket's top face
         assert env.world.is_free(position) and env.world.socket_contact(position)
+
+
+# -- per-step fast paths (bit-identical to the code they replaced) ------------------------------
+def _twin_envs(seed=3):
+    config = SearchConfig(start=(0.02, 0.05, 0.1), termination="budget", max_steps=400)
+    return SearchEnv(config, seed=seed), SearchEnv(config, seed=seed)
+
+
+def test_step_of_any_action_form_is_the_ndarray_step():
+    a, b = _twin_envs()
+    a.reset(), b.reset()
+    rng = np.random.default_rng(8)
+    for i in range(399):
+        action = rng.normal([-0.02, 0.0, 0.0], 0.03)
+        forms = [action.tolist(), tuple(action.tolist()), np.concatenate([action, np.zeros(3)]),
+                 action.astype(np.float32).astype(np.float64), np.stack([action, action])[1]]
+        other = forms[i % len(forms)]
+        sa, sb = a.step(np.asarray(other, dtype=float)[:3].copy()), b.step(other)
+        assert sa.step_type == sb.step_type and sa.reward == sb.reward and sa.discount == sb.discount
+        for key in OBSERVATION_KEYS:
+            assert np.array_equal(sa.observation[key], sb.observation[key]), key
+    with pytest.raises(ValueError, match="finite"):
+        a.step(np.array([np.nan, 0.0, 0.0]))
+    with pytest.raises(ValueError, match="shape"):
+        a.step(np.zeros(4))
+
+
+def test_mid_steps_are_dm_env_transitions():
+    env, _ = _twin_envs()
+    env.reset()
+    step = env.step(np.array([-0.01, 0.0, 0.0]))
+    want = dm_env.transition(step.reward, step.observation)
+    assert type(step) is type(want) and step.step_type is want.step_type
+    assert (step.reward, step.discount) == (want.reward, want.discount) and type(step.discount) is float
+
+
+def test_float_norm_of_a_step_is_np_linalg_norm():
+    """search_rollout sums math.sqrt(dx² + dy² + dz²) for np.linalg.norm(position - last): equal floats."""
+    import math
+
+    rng = np.random.default_rng(9)
+    deltas = [rng.standard_normal((20_000, 3)) * scale for scale in (1e-9, 1e-5, 5e-4, 1e-2, 1.0, 1e3)]
+    deltas.append(np.where(rng.random((20_000, 3)) < 0.4, 0.0, rng.standard_normal((20_000, 3)) * 1e-3))
+    for d in np.concatenate(deltas):
+        x, y, z = d.tolist()
+        assert math.sqrt(x * x + y * y + z * z) == float(np.linalg.norm(d))
+
+
+def test_search_rollout_distance_is_the_sum_of_norms():
+    from pbdpomdp.policy.baselines import make_policy
+    from pbdpomdp.studies.search import Condition, RolloutSettings, search_rollout
+
+    condition = Condition("near", (0.02, 0.15, 0.1), (0.0, 0.1, 0.05), (0.05, 0.2, 0.15))
+    result = search_rollout({"policy": make_policy("greedy"), "condition": condition, "settings": RolloutSettings(max_steps=600), "record": True},
+                            np.random.default_rng(2))
+    positions = result["recording"]["true_position"]
+    distance, first_contact = 0.0, None
+    for last, position, feature in zip(positions[:-1], positions[1:], result["recording"]["feature"][1:]):
+        distance += float(np.linalg.norm(position - last))
+        if first_contact is None and int(feature) & 1:
+            first_contact = position.tolist()
+    assert result["distance"] == distance and result["steps"] == len(positions) - 1
+    assert result["first_contact"] == first_contact is not None
