@@ -319,13 +319,38 @@ def time_rollout(policy, steps: int, seed: int = 3) -> tuple[float, float, float
     return 1e6 * wall / n, 1e6 * total / n, 1e6 * t_act / n, 1e6 * t_env / n
 
 
-def measure(path: str | None, steps: int, repeat: int) -> dict[str, list[float]]:
-    """{policy: [wall, cpu, act, env]} us/step, best (lowest CPU total) of ``repeat`` rollouts."""
+def time_replay(demos, filt) -> tuple[float, float]:
+    """(wall, CPU) us per sample of replaying ``demos`` (a DemoSet) through ``filt``."""
+    n = demos.total_samples
+    wall, begin = time.perf_counter(), time.thread_time()
+    for demo in demos:
+        demo.with_beliefs(filt)
+    return 1e6 * (time.perf_counter() - wall) / n, 1e6 * (time.thread_time() - begin) / n
+
+
+def measure(path: str | None, steps: int, repeat: int, replay: bool = True) -> dict[str, list[float]]:
+    """{policy: [wall, cpu, act, env]} us/step, best (lowest CPU total) of ``repeat`` rollouts; with
+    ``replay``, "Replay": [wall, cpu] us per sample of the identity check's demonstrations replayed
+    through the studies' PMF (:func:`replayed_beliefs`), best of ``repeat``."""
     pols = policies(path)
     time_rollout(pols["Greedy"], 200)  # warm-up: filter reset per (world, grid), numba caches
     time_rollout(pols["GMM"], 200)
-    return {name: list(min((time_rollout(policy, steps) for _ in range(repeat)), key=lambda r: r[1]))
-            for name, policy in pols.items()}
+    out = {name: list(min((time_rollout(policy, steps) for _ in range(repeat)), key=lambda r: r[1]))
+           for name, policy in pols.items()}
+    if replay and os.path.exists(DEMOS):
+        from pbdpomdp.io.dataset import DemoSet
+        from pbdpomdp.studies.search import search_grid
+
+        demos = DemoSet.load(DEMOS).select(socket="A")[:REPLAY_DEMOS]
+        filt = PointMassFilter(World.default("A"), search_grid(), active_threshold=ACTIVE_THRESHOLD)
+        demos[:1].demos[0].with_beliefs(filt)  # warm-up
+        out["Replay"] = list(min((time_replay(demos, filt) for _ in range(repeat)), key=lambda r: r[1]))
+    return out
+
+
+def best(a: dict, b: dict | None) -> dict:
+    """Per entry, the measurement of lower CPU time."""
+    return a if b is None else {k: min(a[k], b[k], key=lambda r: r[1]) for k in a}
 
 
 def measure_peer(commit: str, path: str | None, steps: int, repeat: int) -> dict[str, list[float]]:
@@ -348,6 +373,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--policy", default=DEFAULT_POLICY, help="saved GMMPolicy (.npz); synthetic if missing")
     parser.add_argument("--peer", default=PEER_COMMIT, help="commit measured side by side ('' for none)")
+    parser.add_argument("--rounds", type=int, default=1, help="alternating rounds of current and peer")
     parser.add_argument("--json", action="store_true", help="print the figures as one JSON line only")
     parser.add_argument("--record", metavar="PREFIX", help="write identity-check trajectories")
     parser.add_argument("--compare", metavar="PREFIX", help="compare with trajectories written by --record")
@@ -361,22 +387,35 @@ def main() -> None:
         pols = policies(args.policy)
         traces_ok = compare(args.compare, pols, 2000)
         raise SystemExit(0 if compare_studies(args.compare, pols) and traces_ok else 1)
-    ours = measure(args.policy, args.steps, args.repeat)
     if args.json:
-        print(json.dumps(ours))
+        print(json.dumps(measure(args.policy, args.steps, args.repeat)))
         return
-    peer = measure_peer(args.peer, args.policy, args.steps, args.repeat) if args.peer else None
+    ours = peer = None
+    for _ in range(args.rounds):  # alternate: the machine's load drifts
+        ours = best(measure(args.policy, args.steps, args.repeat), ours)
+        if args.peer:
+            peer = best(measure_peer(args.peer, args.policy, args.steps, args.repeat), peer)
     import pbdpomdp
 
-    print(f"us per rollout step, {args.steps} steps, best of {args.repeat} (CPU time of the thread; wall in "
-          f"brackets); current = {os.path.dirname(pbdpomdp.__file__)}, peer = commit {args.peer or '-'}")
+    print(f"us per rollout step, {args.steps} steps, best of {args.repeat} x {args.rounds} rounds (CPU time of the "
+          f"thread; wall in brackets); current = {os.path.dirname(pbdpomdp.__file__)}, peer = commit {args.peer or '-'}")
     print(f"{'policy':8s} {'total':>15s} {'act':>7s} {'env':>6s} | {'peer total':>15s} {'act':>7s} {'env':>6s}"
           f" | speed-up")
-    for name, (wall, total, act, env) in ours.items():
+    for name, values in ours.items():
+        if name == "Replay":
+            continue
+        wall, total, act, env = values
         line = f"{name:8s} {total:7.1f} [{wall:6.1f}] {act:7.1f} {env:6.1f}"
         if peer is not None:
             p_wall, p_total, p_act, p_env = peer[name]
             line += f" | {p_total:7.1f} [{p_wall:6.1f}] {p_act:7.1f} {p_env:6.1f} | x{p_total / total:.2f}"
+        print(line)
+    if "Replay" in ours:
+        wall, total = ours["Replay"]
+        line = f"{'Replay':8s} {total:7.1f} [{wall:6.1f}] us per replayed sample ({REPLAY_DEMOS} socket-A demonstrations)"
+        if peer is not None and "Replay" in peer:
+            p_wall, p_total = peer["Replay"]
+            line += f" | peer {p_total:7.1f} [{p_wall:6.1f}] | x{p_total / total:.2f}"
         print(line)
 
 
