@@ -59,6 +59,21 @@ _PRESSED_OFFSET = 0.5 - 1e-9  # |offset| of mass pressed against a surface at it
 _CONTACT_SIDES = ((1, 0, -1), (2, 1, +1), (4, 1, -1), (8, 2, +1), (16, 2, -1))
 
 
+def _blur(pdf: np.ndarray, bbox: np.ndarray, sigma: float, out: np.ndarray) -> None:
+    """``out[...] = ndimage.gaussian_filter(pdf, sigma, mode="constant", truncate=3.0)`` for a ``pdf`` that
+    is zero outside the index box ``bbox``, filtering only that box grown by the filter's radius.
+
+    The same floats: every output cell of the grown box sees the same input values (zeros beyond the
+    box, as beyond the grid in the constant mode) in every axis pass, and the cells beyond it are
+    exactly zero in the whole-grid filter.
+    """
+    radius = int(3.0 * float(sigma) + 0.5) + 1  # gaussian_filter1d's int(truncate * sd + 0.5), and a cell
+    view = tuple(slice(max(int(bbox[2 * a]) - radius, 0), min(int(bbox[2 * a + 1]) + radius, n))
+                 for a, n in enumerate(pdf.shape))
+    out[...] = 0.0
+    out[view] = ndimage.gaussian_filter(pdf[view], sigma, mode="constant", truncate=3.0)
+
+
 class PointMassFilter:
     """Grid Bayes filter implementing the :class:`~pbdpomdp.estimation.base.Filter` protocol.
 
@@ -405,7 +420,7 @@ class PointMassFilter:
         diagonal = float(np.linalg.norm(self.grid.upper - self.grid.lower))
         while std <= diagonal:
             # A wide Gaussian blur (not blocked by solids, which are then emptied): a rare, coarse step.
-            self._pdf[...] = ndimage.gaussian_filter(prior, std / res, mode="constant", truncate=3.0)
+            _blur(prior, prior_bbox, std / res, self._pdf)
             self._pdf *= self.cells_.free
             self.bbox_ = full_bbox(self.grid)
             self._changed()

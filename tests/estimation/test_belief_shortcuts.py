@@ -88,3 +88,25 @@ def test_replay_of_an_infinite_interval_is_refused_as_before():
         d = Demonstration(np.array([-1e308, 1e308]), np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 6)), [0, 0])
         with pytest.raises(ValueError, match="dt must be finite"):
             d.with_beliefs(PointMassFilter(World.default("A"), Grid.standard(0.02)))
+
+
+def test_blur_of_the_active_box_is_the_whole_grid_blur():
+    """The recovery's Gaussian blur restricted to the mass's box: the whole-grid filter's floats."""
+    from scipy import ndimage
+
+    from pbdpomdp.estimation.pmf import _blur
+
+    rng = np.random.default_rng(12)
+    for trial in range(120):
+        shape = tuple(int(n) for n in rng.integers(1, 40, size=3))
+        lo = [int(rng.integers(0, n)) for n in shape]
+        hi = [int(rng.integers(l + 1, min(n, l + 8) + 1)) for l, n in zip(lo, shape)]
+        bbox = np.array([lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]], dtype=np.int64)
+        pdf = np.zeros(shape)
+        block = rng.random(tuple(h - l for l, h in zip(lo, hi))) ** 4
+        block[rng.random(block.shape) < 0.3] = 0.0
+        pdf[bbox[0]:bbox[1], bbox[2]:bbox[3], bbox[4]:bbox[5]] = block
+        sigma = float(rng.choice([0.3, 1.0, 2.0, 2.5, 4.0, 8.0, 30.0]))
+        out = rng.random(shape)  # overwritten everywhere
+        _blur(pdf, bbox, sigma, out)
+        assert np.array_equal(out, ndimage.gaussian_filter(pdf, sigma, mode="constant", truncate=3.0))
