@@ -11,10 +11,10 @@ whole loop and of its two halves, for
   one, a K = 40 mixture learned from synthetic greedy-like data),
 * ``Greedy`` and ``Spiral`` (:mod:`pbdpomdp.policy.baselines`).
 
-The peer is the code this optimisation started from (commit 8e6aac3, ``--peer``), extracted with
-``git archive`` into a temporary directory and measured by this same script in a subprocess, side by
-side. Measured with the defaults (4000 steps, best of 5) on the shared 2-core machine at a load
-average of about 8, us/step (CPU):
+The peer (``--peer``) is a commit extracted with ``git archive`` into a temporary directory and
+measured by this same script in a subprocess, side by side (``--rounds`` alternates the two). The
+first round of this optimisation, against commit 8e6aac3, with the defaults (4000 steps, best of 5)
+on the shared 2-core machine at a load average of about 8, us/step (CPU):
 
     ========  ===============================  ===============================  ========
     policy    this commit (total, act, env)    8e6aac3 (total, act, env)        speed-up
@@ -24,21 +24,44 @@ average of about 8, us/step (CPU):
     Spiral    193.3  184.9   7.7                298.0  285.9  11.2              x1.5
     ========  ===============================  ===============================  ========
 
-About 60 us of a GMM or Greedy step are the point-mass filter's numba kernels (moments and MAP of
-the compression, scale/crop, shifts, diffusion; 12 % of steps change the masses), not Python; the
-Spiral's wall-pressing phase (after ~3000 steps) adds about one blocked whole-region shift
-(``shift_blocked``, ~1 ms) every four steps.
+About 60 us of a GMM or Greedy step were then the point-mass filter's numba kernels (moments and MAP
+of the compression, scale/crop, shifts, diffusion; 12 % of steps change the masses), not Python.
+
+Second round, from commit 23bc3bc (the default ``--peer``), with no change in any float: the
+crop's zeroing passes visit only the cells outside the new box, the compression skips its
+nearest-tied pass when one cell is tied, the recovery's Gaussian blur filters only the mass's box
+(grown by the filter's radius), ``act`` takes float64 observation arrays without copies and the
+belief vector as floats (the Belief snapshot built when read), ``env.step`` skips converting an
+ndarray command, ``search_rollout`` sums distances in floats, and the replay
+(:meth:`~pbdpomdp.io.dataset.Demonstration.with_beliefs`) calls the filter's unvalidated shortcuts.
+Measured with ``--rounds 3 --repeat 3 --policy /work/lead/learn/gmm_small.npz`` (K = 40) on the
+2-core machine at a load average of about 1, us (CPU) per step, or per replayed sample:
+
+    ========  ===============================  ===============================  ========
+    policy    this commit (total, act, env)    23bc3bc (total, act, env)        speed-up
+    ========  ===============================  ===============================  ========
+    GMM        88.7   74.4  12.6                118.6  102.4  14.5              x1.34
+    Greedy     99.8   85.1  13.2                125.2  109.0  14.7              x1.25
+    Spiral    180.7  166.2  13.1                206.1  190.3  14.3              x1.14
+    Replay     77.7                             112.8                           x1.45
+    ========  ===============================  ===============================  ========
+
+Most of the Spiral's extra cost is the filter's recoveries in its wall-pressing phase: the
+recovery's doubling blur widths reach the whole grid (a 385-tap Gaussian per axis), left as it is.
 
 Identity check: ``--record PREFIX`` writes every step's observation, command, belief and direction
 of 2,000-step rollouts (four seeds/conditions per policy, two of them in contact) plus the JSON
-result of :func:`~pbdpomdp.studies.search.search_rollout` to ``PREFIX_<policy>.npz``; ``--compare
-PREFIX`` recomputes them with the current code and reports the largest difference (it must be below
-1e-9, and the features and step counts must be equal). The trajectories of 8e6aac3 are in
-``/work/lead/perf_before_{gmm,greedy,spiral}.npz`` (``search_rollout`` itself belongs to the studies:
-a change there shows up in the compared results).
+result of :func:`~pbdpomdp.studies.search.search_rollout` to ``PREFIX_<policy>.npz``; the results of
+``search_rollout`` (8,000-step budget) for GMM, Greedy, Spiral and a recorded noisy-greedy
+demonstrator on exp1's and exp2's conditions and a moved socket to ``PREFIX_studies.npz``; the
+beliefs of the first 10 socket-A demonstrations of ``/work/lead/learn/demos.npz`` replayed through
+the studies' PMF to ``PREFIX_replay.npz``. ``--compare PREFIX`` recomputes them with the current
+code: every float must be equal (no tolerance), and the features and step counts too. The second
+round's reference is ``/work/briefs/C_before_*`` (commit 23bc3bc); the trajectories of 8e6aac3 are
+in ``/work/lead/perf_before_{gmm,greedy,spiral}.npz``.
 
 Run: ``/work/venv/bin/python benchmarks/bench_rollout.py [--steps 4000] [--repeat 5]``
-``[--policy /work/lead/demoq/policy_gmm.npz] [--record PREFIX | --compare PREFIX]``.
+``[--rounds 3] [--peer COMMIT] [--policy /work/lead/learn/gmm_small.npz] [--record PREFIX | --compare PREFIX]``.
 """
 from __future__ import annotations
 
@@ -60,8 +83,8 @@ from pbdpomdp.policy.control import ControllerConfig, GMMPolicy, SearchAgent, Se
 from pbdpomdp.world import Box, World
 
 DEFAULT_POLICY = "/work/lead/demoq/policy_gmm.npz"
-#: The code this optimisation started from.
-PEER_COMMIT = "8e6aac3"
+#: The code the second round of this optimisation started from (the first started from 8e6aac3).
+PEER_COMMIT = "23bc3bc"
 #: (seed, start or None for a random one, socket (y, z), prior box) of the identity-check rollouts; the
 #: last two start 8 and 2 cm from the wall with a prior around the start, so they reach contact.
 CASES = ((0, (0.45, 0.15, 0.125), (0.0, 0.0), START_REGION), (1, None, (0.1, -0.05), START_REGION),
