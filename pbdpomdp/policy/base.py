@@ -106,9 +106,16 @@ class BasePolicy:
         policy's previous output (a float (3,) unit array) or zeros; the result is the same as
         :meth:`direction`'s.
         """
-        norm = math.sqrt(current.dot(current))
-        return _normalised(np.asarray(self._direction(b.copy(), current / norm if norm != 0.0 else None),
-                                      dtype=np.float64))
+        cx, cy, cz = current.tolist()
+        norm = math.sqrt(cx * cx + cy * cy + cz * cz)  # = sqrt(current.dot(current)): the same sum of squares
+        out = self._direction(b.copy(), current / norm if norm != 0.0 else None)
+        if type(out) is np.ndarray and out.dtype == np.float64 and out.shape == (3,):
+            # _normalised(out) in floats (the same three quotients); numpy's answer for a zero vector.
+            x, y, z = out.tolist()
+            norm = math.sqrt(x * x + y * y + z * z)
+            if norm != 0.0:
+                return np.array([x / norm, y / norm, z / norm])
+        return _normalised(np.asarray(out, dtype=np.float64))
 
     def _direction(self, b: np.ndarray, current: np.ndarray | None) -> np.ndarray:
         raise NotImplementedError

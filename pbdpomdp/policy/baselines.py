@@ -67,6 +67,19 @@ class GreedyPolicy(BasePolicy):
     def _direction(self, b: np.ndarray, current: np.ndarray | None) -> np.ndarray:
         return _greedy(b)
 
+    def _direction_unchecked(self, b: np.ndarray, current: np.ndarray) -> np.ndarray:
+        """BasePolicy's ``_normalised(_greedy(b))`` in floats (the same quotients; ``current`` is unused)."""
+        if type(self)._direction is not GreedyPolicy._direction:  # a subclass with a direction of its own
+            return BasePolicy._direction_unchecked(self, b, current)
+        x, y, z, _ = b.tolist()
+        norm = math.sqrt(x * x + y * y + z * z)  # the norm of (-x, -y, -z), as _unit3 computes it
+        if norm > 1e-12:
+            x, y, z = -x / norm, -y / norm, -z / norm
+        else:
+            x, y, z = _MINUS_X.tolist()
+        norm = math.sqrt(x * x + y * y + z * z)
+        return np.array([x / norm, y / norm, z / norm])
+
 
 class SpiralPolicy(BasePolicy):
     """Blind spiral search on the wall around the believed socket position.
