@@ -108,9 +108,13 @@ class BasePolicy:
         """
         cx, cy, cz = current.tolist()
         norm = math.sqrt(cx * cx + cy * cy + cz * cz)  # = sqrt(current.dot(current)): the same sum of squares
-        out = self._direction(b.copy(), current / norm if norm != 0.0 else None)
+        return self._normalise_array(self._direction(b.copy(), current / norm if norm != 0.0 else None))
+
+    @staticmethod
+    def _normalise_array(out: np.ndarray) -> np.ndarray:
+        """``_normalised(np.asarray(out, dtype=np.float64))``, in floats for a float64 (3,) array (the
+        same three quotients; numpy's answer for a zero vector or another shape)."""
         if type(out) is np.ndarray and out.dtype == np.float64 and out.shape == (3,):
-            # _normalised(out) in floats (the same three quotients); numpy's answer for a zero vector.
             x, y, z = out.tolist()
             norm = math.sqrt(x * x + y * y + z * z)
             if norm != 0.0:

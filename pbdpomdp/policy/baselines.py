@@ -56,6 +56,22 @@ def _unit3(x: float, y: float, z: float, fallback: np.ndarray = _MINUS_X) -> np.
     return np.array(fallback, dtype=np.float64)
 
 
+def _unit3_floats(x: float, y: float, z: float) -> tuple[float, float, float]:
+    """``_unit3(x, y, z)`` (fallback -x) as floats."""
+    norm = math.sqrt(x * x + y * y + z * z)
+    if norm > 1e-12:
+        return x / norm, y / norm, z / norm
+    return -1.0, 0.0, 0.0
+
+
+def _normalised3(x: float, y: float, z: float) -> np.ndarray:
+    """BasePolicy's normalisation of the direction (x, y, z) as a fresh (3,) array: the same quotients."""
+    norm = math.sqrt(x * x + y * y + z * z)
+    if norm != 0.0:
+        return np.array([x / norm, y / norm, z / norm])
+    return BasePolicy._normalise_array(np.array([x, y, z]))
+
+
 def _greedy(b: np.ndarray) -> np.ndarray:
     x, y, z, _ = b.tolist()
     return _unit3(-x, -y, -z)
@@ -68,17 +84,11 @@ class GreedyPolicy(BasePolicy):
         return _greedy(b)
 
     def _direction_unchecked(self, b: np.ndarray, current: np.ndarray) -> np.ndarray:
-        """BasePolicy's ``_normalised(_greedy(b))`` in floats (the same quotients; ``current`` is unused)."""
+        """BasePolicy's normalised ``_greedy(b)`` in floats (the same quotients; ``current`` is unused)."""
         if type(self)._direction is not GreedyPolicy._direction:  # a subclass with a direction of its own
             return BasePolicy._direction_unchecked(self, b, current)
         x, y, z, _ = b.tolist()
-        norm = math.sqrt(x * x + y * y + z * z)  # the norm of (-x, -y, -z), as _unit3 computes it
-        if norm > 1e-12:
-            x, y, z = -x / norm, -y / norm, -z / norm
-        else:
-            x, y, z = _MINUS_X.tolist()
-        norm = math.sqrt(x * x + y * y + z * z)
-        return np.array([x / norm, y / norm, z / norm])
+        return _normalised3(*_unit3_floats(-x, -y, -z))
 
 
 class SpiralPolicy(BasePolicy):
@@ -110,16 +120,25 @@ class SpiralPolicy(BasePolicy):
         self.phase_ = "approach"
 
     def _direction(self, b: np.ndarray, current: np.ndarray | None) -> np.ndarray:
-        x, y, z, _ = b.tolist()
+        return np.array(self._direction_floats(*b.tolist()))
+
+    def _direction_unchecked(self, b: np.ndarray, current: np.ndarray) -> np.ndarray:
+        """BasePolicy's normalised ``_direction(b)`` in floats (the same quotients; ``current`` is unused)."""
+        if type(self)._direction is not SpiralPolicy._direction:  # a subclass with a direction of its own
+            return BasePolicy._direction_unchecked(self, b, current)
+        return _normalised3(*self._direction_floats(*b.tolist()))
+
+    def _direction_floats(self, x: float, y: float, z: float, _h: float = 0.0) -> tuple[float, float, float]:
+        """The unit direction for the belief [x, y, z, H] as floats (advances ``phase_``)."""
         on_wall = x <= self.wall_tolerance
         radius = math.sqrt(y * y + z * z)
         if self.phase_ == "approach":
             if not on_wall:
-                return _unit3(-x, -y, -z)
+                return _unit3_floats(-x, -y, -z)
             self.phase_ = "centre"
         if self.phase_ == "centre":
             if radius > 0.5 * self.pitch:
-                return _unit3(-self.press, -(y / radius), -(z / radius))
+                return _unit3_floats(-self.press, -(y / radius), -(z / radius))
             self.phase_ = "spiral"
         if radius < 1e-9:
             ry, rz = 1.0, 0.0
@@ -130,7 +149,7 @@ class SpiralPolicy(BasePolicy):
         c = max(radius, a)
         sy, sz = a * ry + c * ty, a * rz + c * tz
         norm = math.sqrt(sy * sy + sz * sz)
-        return _unit3(-self.press, sy / norm, sz / norm)
+        return _unit3_floats(-self.press, sy / norm, sz / norm)
 
 
 class RandomPolicy(BasePolicy):

@@ -143,7 +143,11 @@ def test_policy_direction_shortcuts_are_the_numpy_path(name):
             want = _generic_direction(slow, b, current)
             assert got.dtype == want.dtype and got.shape == want.shape == (3,)
             assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want)), b
+            if name in ("greedy", "spiral"):  # deterministic: the public method gives it too
+                assert np.array_equal(fast.direction(b, current), want)
+                slow.direction(b, current)  # (keeps the spiral's phase in step)
             current = got
+        assert getattr(fast, "phase_", "spiral") == getattr(slow, "phase_", "spiral") == "spiral"
 
 
 def test_a_zero_or_odd_direction_is_normalised_by_numpy_as_before():
