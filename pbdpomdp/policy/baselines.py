@@ -48,16 +48,8 @@ def _positive(value: Any, name: str) -> float:
     return float(value)
 
 
-def _unit3(x: float, y: float, z: float, fallback: np.ndarray = _MINUS_X) -> np.ndarray:
-    """(x, y, z) / its norm as a fresh (3,) array, or a copy of ``fallback`` when the norm is ~0."""
-    norm = math.sqrt(x * x + y * y + z * z)
-    if norm > 1e-12:
-        return np.array([x / norm, y / norm, z / norm])
-    return np.array(fallback, dtype=np.float64)
-
-
 def _unit3_floats(x: float, y: float, z: float) -> tuple[float, float, float]:
-    """``_unit3(x, y, z)`` (fallback -x) as floats."""
+    """(x, y, z) / its norm, or -x when the norm is ~0."""
     norm = math.sqrt(x * x + y * y + z * z)
     if norm > 1e-12:
         return x / norm, y / norm, z / norm
@@ -74,7 +66,7 @@ def _normalised3(x: float, y: float, z: float) -> np.ndarray:
 
 def _greedy(b: np.ndarray) -> np.ndarray:
     x, y, z, _ = b.tolist()
-    return _unit3(-x, -y, -z)
+    return np.array(_unit3_floats(-x, -y, -z))
 
 
 class GreedyPolicy(BasePolicy):
