@@ -319,8 +319,13 @@ def compare(prefix: str, pols: dict, steps: int) -> bool:
     return ok
 
 
-def time_rollout(policy, steps: int, seed: int = 3) -> tuple[float, float, float, float]:
-    """(wall total, CPU total, CPU act, CPU env.step) us/step over a ``steps``-step rollout.
+#: Steps per chunk of the chunked figure (see :func:`measure`).
+CHUNK = 100
+
+
+def time_rollout(policy, steps: int, seed: int = 3) -> list:
+    """[wall total, CPU total, CPU act, CPU env.step] us/step over a ``steps``-step rollout, and the CPU
+    seconds of each :data:`CHUNK` steps (a list).
 
     CPU time (this thread's) is what the figures compare: the machine is shared, and every kernel
     on the path is single-threaded.
@@ -328,6 +333,7 @@ def time_rollout(policy, steps: int, seed: int = 3) -> tuple[float, float, float
     env, agent, step = setup(policy, seed, steps)
     cpu = time.thread_time
     t_act = t_env = 0.0
+    chunks, chunk_begin = [], cpu()
     wall, begin = time.perf_counter(), cpu()
     while not step.last():
         t0 = cpu()
@@ -337,29 +343,59 @@ def time_rollout(policy, steps: int, seed: int = 3) -> tuple[float, float, float
         t2 = cpu()
         t_act += t1 - t0
         t_env += t2 - t1
+        if env.steps % CHUNK == 0:
+            chunks.append(t2 - chunk_begin)
+            chunk_begin = t2
     total, wall = cpu() - begin, time.perf_counter() - wall
     n = env.steps
-    return 1e6 * wall / n, 1e6 * total / n, 1e6 * t_act / n, 1e6 * t_env / n
+    return [1e6 * wall / n, 1e6 * total / n, 1e6 * t_act / n, 1e6 * t_env / n, chunks]
 
 
-def time_replay(demos, filt) -> tuple[float, float]:
-    """(wall, CPU) us per sample of replaying ``demos`` (a DemoSet) through ``filt``."""
+def time_replay(demos, filt) -> list:
+    """[wall, CPU] us per sample of replaying ``demos`` (a DemoSet) through ``filt``, and the CPU seconds
+    of each demonstration (a list)."""
     n = demos.total_samples
+    chunks = []
     wall, begin = time.perf_counter(), time.thread_time()
     for demo in demos:
+        t0 = time.thread_time()
         demo.with_beliefs(filt)
-    return 1e6 * (time.perf_counter() - wall) / n, 1e6 * (time.thread_time() - begin) / n
+        chunks.append(time.thread_time() - t0)
+    return [1e6 * (time.perf_counter() - wall) / n, 1e6 * (time.thread_time() - begin) / n, chunks]
 
 
-def measure(path: str | None, steps: int, repeat: int, replay: bool = True) -> dict[str, list[float]]:
-    """{policy: [wall, cpu, act, env]} us/step, best (lowest CPU total) of ``repeat`` rollouts; with
-    ``replay``, "Replay": [wall, cpu] us per sample of the identity check's demonstrations replayed
-    through the studies' PMF (:func:`replayed_beliefs`), best of ``repeat``."""
+def best(a: dict, b: dict | None) -> dict:
+    """Per entry, the measurement of lower CPU time, with the chunks' times the lower of the two, chunk
+    by chunk (the rollouts are the same, so chunk i is the same work in every run)."""
+    if b is None:
+        return a
+    out = {}
+    for k in a:
+        low = list(min(a[k], b[k], key=lambda r: r[1]))
+        low[-1] = [min(x, y) for x, y in zip(a[k][-1], b[k][-1])]
+        out[k] = low
+    return out
+
+
+def chunked(values: list, per_chunk: float) -> float:
+    """The sum of the chunks' best times, in us per step (or sample)."""
+    return 1e6 * sum(values[-1]) / per_chunk
+
+
+def measure(path: str | None, steps: int, repeat: int, replay: bool = True) -> dict[str, list]:
+    """{policy: [wall, cpu, act, env, chunks]} (us/step; chunks: CPU s of each :data:`CHUNK` steps), the
+    best (lowest CPU total) of ``repeat`` rollouts, each chunk its best over them; with ``replay``,
+    "Replay": [wall, cpu, samples, per-demonstration CPU s] (us per sample) of the identity check's demonstrations
+    replayed through the studies' PMF (:func:`replayed_beliefs`), best of ``repeat``."""
     pols = policies(path)
     time_rollout(pols["Greedy"], 200)  # warm-up: filter reset per (world, grid), numba caches
     time_rollout(pols["GMM"], 200)
-    out = {name: list(min((time_rollout(policy, steps) for _ in range(repeat)), key=lambda r: r[1]))
-           for name, policy in pols.items()}
+    out = {}
+    for name, policy in pols.items():
+        runs = None
+        for _ in range(repeat):
+            runs = best({name: time_rollout(policy, steps)}, runs)
+        out[name] = runs[name]
     if replay and os.path.exists(DEMOS):
         from pbdpomdp.io.dataset import DemoSet
         from pbdpomdp.studies.search import search_grid
@@ -367,13 +403,12 @@ def measure(path: str | None, steps: int, repeat: int, replay: bool = True) -> d
         demos = DemoSet.load(DEMOS).select(socket="A")[:REPLAY_DEMOS]
         filt = PointMassFilter(World.default("A"), search_grid(), active_threshold=ACTIVE_THRESHOLD)
         demos[:1].demos[0].with_beliefs(filt)  # warm-up
-        out["Replay"] = list(min((time_replay(demos, filt) for _ in range(repeat)), key=lambda r: r[1]))
+        runs = None
+        for _ in range(repeat):
+            runs = best({"Replay": time_replay(demos, filt)}, runs)
+        wall, total, chunks = runs["Replay"]
+        out["Replay"] = [wall, total, demos.total_samples, chunks]
     return out
-
-
-def best(a: dict, b: dict | None) -> dict:
-    """Per entry, the measurement of lower CPU time."""
-    return a if b is None else {k: min(a[k], b[k], key=lambda r: r[1]) for k in a}
 
 
 def measure_peer(commit: str, path: str | None, steps: int, repeat: int) -> dict[str, list[float]]:
@@ -422,23 +457,29 @@ def main() -> None:
 
     print(f"us per rollout step, {args.steps} steps, best of {args.repeat} x {args.rounds} rounds (CPU time of the "
           f"thread; wall in brackets); current = {os.path.dirname(pbdpomdp.__file__)}, peer = commit {args.peer or '-'}")
-    print(f"{'policy':8s} {'total':>15s} {'act':>7s} {'env':>6s} | {'peer total':>15s} {'act':>7s} {'env':>6s}"
-          f" | speed-up")
+    print(f"{'policy':8s} {'total':>15s} {'act':>7s} {'env':>6s} {'chunked':>7s} | {'peer total':>15s} {'act':>7s}"
+          f" {'env':>6s} {'chunked':>7s} | speed-up (total, chunked)")
     for name, values in ours.items():
         if name == "Replay":
             continue
-        wall, total, act, env = values
-        line = f"{name:8s} {total:7.1f} [{wall:6.1f}] {act:7.1f} {env:6.1f}"
+        wall, total, act, env = values[:4]
+        ours_chunked = chunked(values, len(values[-1]) * CHUNK)
+        line = f"{name:8s} {total:7.1f} [{wall:6.1f}] {act:7.1f} {env:6.1f} {ours_chunked:7.1f}"
         if peer is not None:
-            p_wall, p_total, p_act, p_env = peer[name]
-            line += f" | {p_total:7.1f} [{p_wall:6.1f}] {p_act:7.1f} {p_env:6.1f} | x{p_total / total:.2f}"
+            p_wall, p_total, p_act, p_env = peer[name][:4]
+            p_chunked = chunked(peer[name], len(peer[name][-1]) * CHUNK)
+            line += (f" | {p_total:7.1f} [{p_wall:6.1f}] {p_act:7.1f} {p_env:6.1f} {p_chunked:7.1f}"
+                     f" | x{p_total / total:.2f}, x{p_chunked / ours_chunked:.2f}")
         print(line)
     if "Replay" in ours:
-        wall, total = ours["Replay"]
-        line = f"{'Replay':8s} {total:7.1f} [{wall:6.1f}] us per replayed sample ({REPLAY_DEMOS} socket-A demonstrations)"
+        wall, total, samples, chunks = ours["Replay"]
+        ours_chunked = 1e6 * sum(chunks) / samples
+        line = (f"{'Replay':8s} {total:7.1f} [{wall:6.1f}] {ours_chunked:7.1f} us per replayed sample "
+                f"({REPLAY_DEMOS} socket-A demonstrations)")
         if peer is not None and "Replay" in peer:
-            p_wall, p_total = peer["Replay"]
-            line += f" | peer {p_total:7.1f} [{p_wall:6.1f}] | x{p_total / total:.2f}"
+            p_wall, p_total, _, p_chunks = peer["Replay"]
+            p_chunked = 1e6 * sum(p_chunks) / samples
+            line += f" | peer {p_total:7.1f} [{p_wall:6.1f}] {p_chunked:7.1f} | x{p_total / total:.2f}, x{p_chunked / ours_chunked:.2f}"
         print(line)
 
 
