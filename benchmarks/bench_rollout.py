@@ -31,11 +31,13 @@ Second round, from commit 23bc3bc (the default ``--peer``), with no change in an
 crop's zeroing passes visit only the cells outside the new box, the compression skips its
 nearest-tied pass when one cell is tied, the recovery's Gaussian blur filters only the mass's box
 (grown by the filter's radius), ``act`` takes float64 observation arrays without copies and the
-belief vector as floats (the Belief snapshot built when read), ``env.step`` skips converting an
-ndarray command, ``search_rollout`` sums distances in floats, and the replay
+belief vector as floats (the Belief snapshot built when read), Greedy's and Spiral's directions and
+their normalisation are computed in floats, ``env.step`` skips converting an ndarray command,
+``search_rollout`` sums distances in floats, and the replay
 (:meth:`~pbdpomdp.io.dataset.Demonstration.with_beliefs`) calls the filter's unvalidated shortcuts.
-Measured with ``--rounds 3 --repeat 3 --policy /work/lead/learn/gmm_small.npz`` (K = 40) on the
-2-core machine at a load average of about 1, us (CPU) per step, or per replayed sample:
+Measured with ``--rounds 3 --repeat 3 --policy /work/lead/learn/gmm_small.npz`` (K = 40), us (CPU)
+per step, or per replayed sample; at a load average of about 1 (before the float directions of
+Greedy and Spiral, which a micro-benchmark puts at 10.7 -> 2 us and 8.8 -> 3.7 us a step):
 
     ========  ===============================  ===============================  ========
     policy    this commit (total, act, env)    23bc3bc (total, act, env)        speed-up
@@ -45,6 +47,11 @@ Measured with ``--rounds 3 --repeat 3 --policy /work/lead/learn/gmm_small.npz`` 
     Spiral    180.7  166.2  13.1                206.1  190.3  14.3              x1.14
     Replay     77.7                             112.8                           x1.45
     ========  ===============================  ===============================  ========
+
+With everything, at a load average of 2-3 (another engineer's two workers on both cores), three
+runs gave GMM x1.16-1.50, Greedy x1.16-1.38, Spiral x1.16-1.25, Replay x1.45-1.93: on this machine
+the noise is as large as the gain, hence ``--rounds`` and the chunked figure (each 100 steps' best
+time over every run, summed; the runs are identical, so a chunk is the same work in each).
 
 Most of the Spiral's extra cost is the filter's recoveries in its wall-pressing phase: the
 recovery's doubling blur widths reach the whole grid (a 385-tap Gaussian per axis), left as it is.
