@@ -554,3 +554,39 @@ def test_the_filters_face_is_not_felt_where_the_domed_pins_would_slide_into_the_
         filt.update(int(ContactFeature.SURFACE))
     b = filt.belief()
     assert np.hypot(b.map_position[1] - sy, b.map_position[2] - sz) > 0.0025
+
+
+def test_coarse_entropy_filter_shortcuts_give_the_public_methods_beliefs():
+    """SearchAgent's per-step path (the unvalidated shortcuts) gives the very floats of predict /
+    update / belief, along a slide from free space into contact with socket A's wall."""
+    from pbdpomdp.envs.search import SearchConfig, SearchEnv
+
+    settings, world = C.ConnectionSettings(), World.default("A")
+    public, fast = settings.filter(world), settings.filter(world)
+    for filt in (public, fast):
+        filt.reset(settings.prior(world), np.random.default_rng(0))
+    start = settings.start(world)
+    env = SearchEnv(SearchConfig(socket="A", start=tuple(start.tolist()), termination="budget", max_steps=400), seed=3)
+    step, touched = env.reset(), 0
+    for t in range(400):
+        command = np.array([-0.03, 0.02 * math.cos(t / 40), 0.02 * math.sin(t / 30)])
+        step = env.step(command)
+        velocity, feature = step.observation["velocity"], int(step.observation["feature"])
+        touched += feature != 0
+        public.predict(velocity, 0.01)
+        fast._predict_unchecked(velocity, 0.01)
+        assert public.update(feature) == fast._update_unchecked(feature)
+        expected = public.belief()
+        x, y, z, h, parts = fast._belief_floats()
+        got = fast._belief_from(parts)
+        assert [x, y, z, h] == expected.as_vector().tolist() == got.as_vector().tolist()
+        np.testing.assert_array_equal(got.covariance, expected.covariance)
+        np.testing.assert_array_equal(got.mean, expected.mean)
+    assert touched > 50  # the slide reached the wall
+    inner = _FixedBelief(np.diag([1e-6, 4e-6, 9e-6]))  # no shortcuts: the public methods are called
+    wrapped = C.CoarseEntropyFilter(inner, 2e-6)
+    wrapped.reset(None, np.random.default_rng(0))
+    wrapped._predict_unchecked(np.zeros(3), 0.01)
+    wrapped._update_unchecked(1)
+    assert inner.calls == ["reset", "predict", "update"]
+    assert wrapped._belief_floats()[3] == wrapped.belief().entropy

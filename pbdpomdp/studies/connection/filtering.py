@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from pbdpomdp.estimation.base import shortcut
 from pbdpomdp.world import HOLE_RADIUS, Box, World
 
 
@@ -106,9 +107,15 @@ class CoarseEntropyFilter:
             raise ValueError(f"extra_variance must be a non-negative number of m², got {extra_variance!r}")
         self.filter = filter
         self.extra_variance = float(extra_variance)
+        # The wrapped filter's per-step shortcuts (SearchAgent calls ours once per control step), else
+        # its public methods.
+        self._inner_predict = shortcut(filter, "predict", "_predict_unchecked")
+        self._inner_update = shortcut(filter, "update", "_update_unchecked") or filter.update
+        floats = shortcut(filter, "belief", "_belief_floats")
+        self._inner_floats = (floats, filter._belief_from) if floats is not None else None
 
     def __getattr__(self, name: str) -> Any:  # recoveries_, grid, pdf ... of the wrapped filter
-        if name == "filter":
+        if name in ("filter", "_inner_predict", "_inner_update", "_inner_floats"):
             raise AttributeError(name)
         return getattr(self.filter, name)
 
@@ -118,16 +125,50 @@ class CoarseEntropyFilter:
     def predict(self, velocity: np.ndarray, dt: float) -> None:
         self.filter.predict(velocity, dt)
 
+    def _predict_unchecked(self, velocity: np.ndarray, dt: float) -> None:
+        """:meth:`predict` for a validated finite float (3,) ``velocity`` and ``dt`` >= 0 after a reset."""
+        if self._inner_predict is None:
+            self.filter.predict(velocity.copy(), dt)  # a copy: the caller's array is not handed out
+        else:
+            self._inner_predict(velocity, dt)
+
     def update(self, feature: int) -> float:
         return self.filter.update(feature)
+
+    def _update_unchecked(self, feature: int) -> float:
+        """:meth:`update` for a validated int code 0..31 after a reset."""
+        return self._inner_update(feature)
 
     def belief(self):
         from pbdpomdp.estimation import Belief
 
         b = self.filter.belief()
+        return Belief(b.map_position, self._entropy(b), b.mean, b.covariance)
+
+    def _belief_floats(self) -> tuple[float, float, float, float, tuple]:
+        """:meth:`belief`'s [x̂^MAP, H] as floats and what :meth:`_belief_from` builds it from (the per-step
+        path of SearchAgent): the same floats, without validating a new Belief at every step."""
+        if self._inner_floats is None:
+            b = self.filter.belief()
+            x, y, z = b.map_position.tolist()
+        else:
+            floats, build = self._inner_floats
+            x, y, z, _, parts = floats()
+            b = build(parts)  # the wrapped filter's belief(), from the parts of the same state
+        h = self._entropy(b)
+        return x, y, z, h, (b, h)
+
+    def _belief_from(self, parts: tuple):
+        """The Belief :meth:`belief` returned when :meth:`_belief_floats` gave ``parts``."""
+        from pbdpomdp.estimation import Belief
+
+        b, h = parts
+        return Belief(b.map_position, h, b.mean, b.covariance)
+
+    def _entropy(self, b) -> float:
+        """½ ln((2πe)³ det(Σ + v I)) of the wrapped filter's belief ``b`` (its own entropy if not positive)."""
         v = self.extra_variance
         (a, d, e), (_, b_, f), (_, _, c) = b.covariance.tolist()  # symmetric: a d e / d b f / e f c
         a, b_, c = a + v, b_ + v, c + v
         det = a * (b_ * c - f * f) - d * (d * c - f * e) + e * (d * f - b_ * e)
-        entropy = 0.5 * (self._LOG_2PIE3 + math.log(det)) if det > 0 else b.entropy
-        return Belief(b.map_position, entropy, b.mean, b.covariance)
+        return 0.5 * (self._LOG_2PIE3 + math.log(det)) if det > 0 else b.entropy
