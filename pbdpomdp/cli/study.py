@@ -69,6 +69,9 @@ def run_study(name: str, *, quick: bool = False, runs: float | None = None, work
         results = module.run(config)
     if bar is not None:
         bar.close()
+    local = workers if scheduler is None else 1  # figures are drawn here, not on a cluster
+    if "n_jobs" in inspect.signature(results.save).parameters:
+        return results, results.save(out, n_jobs=local)
     return results, results.save(out)
 
 

@@ -145,7 +145,14 @@ class SearchResults:
                 f"the budget of {self.config.settings.max_steps} steps):\n\n{text}\n\n"
                 f"Pairwise two-sided Mann-Whitney U, Holm-corrected within each condition:\n\n{pairs}\n")
 
-    def save(self, out_dir: Path) -> list[Path]:
+    def save(self, out_dir: Path, n_jobs: int = 1) -> list[Path]:
+        """Write results.json, the figures and report.md into ``out_dir``; returns the files written.
+
+        ``n_jobs`` > 1 renders the figures in that many joblib processes (the same PNG files: each
+        figure is drawn from the same data by the same code, only elsewhere).
+        """
+        if not (isinstance(n_jobs, (int, np.integer)) and not isinstance(n_jobs, bool) and n_jobs >= 1):
+            raise ValueError(f"n_jobs must be a positive int, got {n_jobs!r}")
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         written = []
@@ -155,11 +162,18 @@ class SearchResults:
         tmp.write_text(data)
         os.replace(tmp, path)
         written.append(path)
-        figures = []
-        for caption, name, make in self.figure_makers:
-            figure = make(out_dir / "figures" / name)
-            figures.append((caption, figure))
-            written.append(figure)
+        targets = [out_dir / "figures" / name for _, name, _ in self.figure_makers]
+        makers = [make for _, _, make in self.figure_makers]
+        if n_jobs > 1 and len(makers) > 1:
+            from joblib import Parallel, delayed
+
+            # Each figure is one single-threaded matplotlib drawing of a few seconds: on their own
+            # they leave the other cores idle between two studies' rollouts.
+            paths = Parallel(n_jobs=min(n_jobs, len(makers)))(delayed(make)(t) for make, t in zip(makers, targets))
+        else:
+            paths = [make(t) for make, t in zip(makers, targets)]
+        figures = [(caption, figure) for (caption, _, _), figure in zip(self.figure_makers, paths)]
+        written.extend(paths)
         sections = [("Distances", self.summary_markdown()), *self.sections]
         written.append(write_report(out_dir, self.title, sections, figures, self.config.to_json(),
                                     self.config.seed, self.findings))

@@ -66,6 +66,13 @@ def test_exp1_end_to_end_resumes_and_writes_its_report(tmp_path):
     data = json.loads((tmp_path / "out" / "results.json").read_text())
     assert data["config"]["runs"] == 2 and len(data["distances"]) == 12
     assert all(f.exists() and f.stat().st_size > 0 for f in files)
+    # Figures drawn in two worker processes are the same files.
+    parallel = results.save(tmp_path / "parallel", n_jobs=2)
+    pngs = [f for f in files if f.suffix == ".png"]
+    assert len(pngs) >= 3 and [f.name for f in parallel] == [f.name for f in files]
+    assert all(f.read_bytes() == g.read_bytes() for f, g in zip(files, parallel) if f.suffix == ".png")
+    with pytest.raises(ValueError, match="n_jobs"):
+        results.save(tmp_path / "bad", n_jobs=0)
     # A second run on the same store reads every rollout back: the same results.
     again = exp1.run(config, Runner(workers=1, store=tmp_path / "rollouts"), learned=STAND_INS)
     assert again.table() == results.table()
