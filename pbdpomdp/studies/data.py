@@ -22,7 +22,7 @@ from pbdpomdp.policy.learn import learn_policy
 from pbdpomdp.studies import exp1
 from pbdpomdp.studies.results import SearchResults, SearchStudyConfig
 from pbdpomdp.studies.runner import Runner, Task
-from pbdpomdp.studies.search import (successes, local_jobs, RolloutSettings, baseline_policies, distances, learned_policies,
+from pbdpomdp.studies.search import (successes, local_jobs, RolloutSettings, baseline_policies, distances,
                                      run_conditions, search_grid, search_rollout, study_learn_config,
                                      teacher_demonstrations)
 from pbdpomdp.studies.stats import ALPHA, Finding, directional_finding
@@ -107,19 +107,43 @@ def findings(grouped: dict, worst: list[int]) -> list[Finding]:
     return out
 
 
+def learning_jobs(config: Config, worst: list[int], greedy_demos: DemoSet) -> list[tuple[str, tuple]]:
+    """(policy name, learn_policy arguments) of the study's five policies: GMM and Q-EM of each worst
+    teacher (exactly as :func:`~pbdpomdp.studies.search.learned_policies` learns them) and Q-Greedy,
+    the longest first."""
+    demos = teacher_demonstrations(config.seed, config.trials_per_socket).select(socket="A")
+    teacher_config = study_learn_config(demos, config.weight_rescaling, config.em_samples)
+    jobs = [("Q-Greedy", (greedy_demos, "qem", np.random.default_rng(np.random.SeedSequence([config.seed, 4_6_3])),
+                          study_learn_config(greedy_demos, config.weight_rescaling, config.em_samples), None))]
+    by_teacher = {t: np.random.default_rng(np.random.SeedSequence([config.seed, 46])).spawn(2) for t in worst}
+    for method, name, index in (("qem", "Q-EM", 1), ("gmm", "GMM", 0)):
+        jobs += [(f"{name} #{t}", (demos, method, by_teacher[t][index], teacher_config, (t,))) for t in worst]
+    return jobs
+
+
+def _learn(demos: DemoSet, method: str, rng: np.random.Generator, config, teachers):
+    return learn_policy(demos, method, rng=rng, config=config, teachers=teachers).policy
+
+
 def run(config: Config, runner: Runner | None = None) -> SearchResults:
     worst = worst_teachers(config, n_jobs=local_jobs(runner))
+    demos = q_greedy_demonstrations(config, runner)
+    # The five policies learned at once on the local workers (each from its own generator: the
+    # policies of a serial run), so the single-threaded critics overlap each other and the EMs.
+    jobs = learning_jobs(config, worst, demos)
+    n_jobs = local_jobs(runner)
+    if n_jobs > 1:
+        from joblib import Parallel, delayed
+
+        learned = Parallel(n_jobs=min(n_jobs, len(jobs)))(delayed(_learn)(*arguments) for _, arguments in jobs)
+    else:
+        learned = [_learn(*arguments) for _, arguments in jobs]
+    by_name = {name: policy for (name, _), policy in zip(jobs, learned)}
     policies: dict[str, Any] = {}
     for teacher in worst:
-        learned = learned_policies(config.seed, config.trials_per_socket, teachers=(teacher,),
-                                   n_jobs=local_jobs(runner), weight_rescaling=config.weight_rescaling,
-                                   em_samples=config.em_samples)
-        policies[f"GMM #{teacher}"] = learned["GMM"]
-        policies[f"Q-EM #{teacher}"] = learned["Q-EM"]
-    demos = q_greedy_demonstrations(config, runner)
-    qgreedy = learn_policy(demos, "qem", rng=np.random.default_rng(np.random.SeedSequence([config.seed, 4_6_3])),
-                           config=study_learn_config(demos, config.weight_rescaling, config.em_samples))
-    policies["Q-Greedy"] = qgreedy.policy
+        policies[f"GMM #{teacher}"] = by_name[f"GMM #{teacher}"]
+        policies[f"Q-EM #{teacher}"] = by_name[f"Q-EM #{teacher}"]
+    policies["Q-Greedy"] = by_name["Q-Greedy"]
     policies["Greedy"] = baseline_policies()["Greedy"]
     grouped = run_conditions(STUDY, exp1.conditions(), policies, config.runs, config.settings, config.seed,
                              runner, config.to_json())

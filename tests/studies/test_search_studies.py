@@ -153,3 +153,28 @@ def test_a_results_folder_of_other_conditions_is_refused_not_resumed(tmp_path):
     moved = dataclasses.replace(case, believed=start(-0.35))
     with pytest.raises(StoreMismatch, match="another study or config"):
         run_conditions("exp2", [moved], policies, 1, short, 0, Runner(store=store), {"runs": 1})
+
+
+def test_the_data_study_learns_each_worst_teachers_policies_as_learned_policies_does():
+    """The data study learns its five policies in one pool of workers: the worst teachers' GMM and
+    Q-EM must be those of ``learned_policies(teachers=(t,))``, whatever the number of workers."""
+    from joblib import Parallel, delayed
+
+    from pbdpomdp.studies import data
+    from pbdpomdp.studies.search import learned_policies, teacher_demonstrations
+
+    config = dataclasses.replace(data.Config.quick(), trials_per_socket=1)
+    teacher = 7
+    stand_in = teacher_demonstrations(config.seed, config.trials_per_socket).select(socket="A")
+    jobs = dict(data.learning_jobs(config, [teacher], stand_in))
+    assert list(jobs) == ["Q-Greedy", f"Q-EM #{teacher}", f"GMM #{teacher}"]
+    names = [f"GMM #{teacher}", f"Q-EM #{teacher}"]
+    pooled = dict(zip(names, Parallel(n_jobs=2)(delayed(data._learn)(*jobs[n]) for n in names)))
+    reference = learned_policies(config.seed, config.trials_per_socket, teachers=(teacher,),
+                                 weight_rescaling=config.weight_rescaling, em_samples=config.em_samples)
+    for name, method in zip(names, ("GMM", "Q-EM")):
+        got, expected = pooled[name].model, reference[method].model
+        assert got.n_components_ == expected.n_components_
+        for attribute in ("weights_", "means_", "covariances_"):
+            np.testing.assert_array_equal(getattr(got, attribute), getattr(expected, attribute))
+    assert pooled[names[0]].metadata["teachers"] == [teacher]
