@@ -373,12 +373,17 @@ class SearchEnv(dm_env.Environment):
 
     # -- internals ----------------------------------------------------------------------------
     def _next_noise(self) -> np.ndarray:
-        if self._row >= len(self._noise):
-            self._noise = self._rng.standard_normal((_NOISE_BLOCK, C.N_NOISE))
-            self._row = 0
+        self._refill_noise()
         row = self._noise[self._row]
         self._row += 1
         return row
+
+    def _refill_noise(self) -> None:
+        """Draw the next block of standard normals once the current one is used up (also the hook of the
+        studies' fused rollout loop, :mod:`pbdpomdp.studies._fast_rollout`, which reads rows itself)."""
+        if self._row >= len(self._noise):
+            self._noise = self._rng.standard_normal((_NOISE_BLOCK, C.N_NOISE))
+            self._row = 0
 
     def _observation(self, feature: int, socket_edge: bool, connected: bool) -> dict[str, Any]:
         out = self._out.copy()  # one copy, split into disjoint views: nothing aliases the env's state

@@ -433,11 +433,19 @@ class GMMPolicy(BasePolicy):
         switch (and the rare fallbacks) continue in Python with the generator.
         """
         state = self._kernel_state()
-        weights, means, alpha = state.weights, state.means, state.alpha
         out = np.empty(3)
-        status = _kernels.gmr_direction(b, current, self.mode_threshold, *state.parameters, weights, means, alpha, out)
+        status = _kernels.gmr_direction(b, current, self.mode_threshold, *state.parameters, state.weights, state.means,
+                                        state.alpha, out)
         if status == _kernels.DIRECTION_DONE:
             return out
+        return self._direction_after(status, current, state, out)
+
+    def _direction_after(self, status: int, current: np.ndarray, state: "_GMRKernelState", out: np.ndarray) -> np.ndarray:
+        """The rest of :meth:`_direction_unchecked` when ``gmr_direction`` returned ``status`` (not done)
+        for ``current`` (3,), with the conditional in ``state``'s buffers and ``out`` (3,) its output
+        buffer: a new mode drawn with the generator, or a fallback. Also the hook of the studies' fused
+        rollout loop (:mod:`pbdpomdp.studies._fast_rollout`), which runs the kernel itself."""
+        weights, means, alpha = state.weights, state.means, state.alpha
         norm = math.sqrt(current.dot(current))
         followed = current / norm if norm != 0.0 else None
         if status == _kernels.DIRECTION_NEW_MODE:

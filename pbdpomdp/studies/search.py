@@ -20,6 +20,7 @@ from pbdpomdp.envs.search import START_REGION, SearchConfig, SearchEnv
 from pbdpomdp.estimation import ACTIVE_THRESHOLD, Grid, PointMassFilter
 from pbdpomdp.estimation.priors import uniform_with_mode
 from pbdpomdp.policy.control import ControllerConfig, SearchAgent, SearchController
+from pbdpomdp.studies import _fast_rollout
 from pbdpomdp.studies.runner import Runner, Task
 from pbdpomdp.world import Box, ContactFeature, World
 
@@ -154,7 +155,12 @@ def search_workspace(grid: Grid) -> tuple[tuple[float, ...], tuple[float, ...]]:
 
 
 def search_rollout(params: dict, rng: np.random.Generator) -> dict:
-    """One search: ``params`` holds "policy" (a Policy), "condition" and "settings"; JSON-able result."""
+    """One search: ``params`` holds "policy" (a Policy), "condition" and "settings"; JSON-able result.
+
+    The studies' configurations run in one compiled loop (:mod:`pbdpomdp.studies._fast_rollout`, the
+    same floats); ``params["fast"] = False``, or a filter, policy or controller it does not take, runs
+    the Python loop below (the reference).
+    """
     condition: Condition = params["condition"]
     settings: RolloutSettings = params["settings"]
     policy = params["policy"]
@@ -171,6 +177,9 @@ def search_rollout(params: dict, rng: np.random.Generator) -> dict:
     agent = SearchAgent(filt, policy, controller, world)
     agent.reset(condition.prior_on(grid), agent_rng)
     step = env.reset()
+    if params.get("fast", True) and _fast_rollout.supports(env, agent):
+        # The same loop compiled (the same floats); params["fast"] = False runs the one below.
+        return _fast_rollout.run(env, agent, step, settings.path_stride, _RECORDED if params.get("record") else None)
     last = np.array(step.observation["true_position"])
     path = [last.tolist()]
     distance, first_contact, steps = 0.0, None, 0
