@@ -3,12 +3,14 @@
 * ``pbdpomdp teachers --out DIR [--format ros1|ros2|npz] [--storage sqlite3|mcap] [--seed S] [--trials N] [--jobs N]``
   runs the protocol of the simulated teachers (:func:`pbdpomdp.envs.teachers.run_protocol`: ten
   teachers, two groups, 15 trials per socket each, 300 trials) and writes one bag per trial plus
-  ``index.json`` (ros1/ros2), or one DemoSet file ``DIR/teachers.npz`` (npz).
+  ``index.json`` (ros1/ros2), or one DemoSet file ``DIR/teachers.npz`` (npz). ``--jobs`` (or
+  ``--workers``) worker processes run the simulation and write the bags.
 * ``pbdpomdp import BAG_OR_DIR... --out FILE.npz [--wrench-topic T] [--pose-topic T] [--twist-topic T]
-  [--socket A|B|C] ...`` imports bags (files, ROS 2 bag directories, or directories of bags) and
-  writes a DemoSet with beliefs recomputed by a point-mass filter. A bad bag is reported with its
-  name and the others are still imported; the exit code is 0 when every bag was imported, 1 when some
-  failed (the others are written unless ``--strict``), 2 when none could be.
+  [--socket A|B|C] [--workers N] ...`` imports bags (files, ROS 2 bag directories, or directories of
+  bags), on ``--workers`` processes, and writes a DemoSet with beliefs recomputed by a point-mass
+  filter. A bad bag is reported with its name and the others are still imported; the exit code is 0
+  when every bag was imported, 1 when some failed (the others are written unless ``--strict``), 2
+  when none could be.
 """
 from __future__ import annotations
 
@@ -35,8 +37,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     teachers.add_argument("--seed", type=int, default=0, help="protocol seed (default 0)")
     teachers.add_argument("--trials", type=int, default=None, metavar="N",
                           help="trials per teacher and socket (default: the protocol's 15)")
-    teachers.add_argument("--jobs", type=int, default=None, metavar="N",
-                          help="worker processes for the simulation (-1: all cores; default: the protocol's)")
+    teachers.add_argument("--jobs", "--workers", type=int, default=None, metavar="N",
+                          help="worker processes for the simulation and the bag writing (-1: all cores; "
+                               "default: the protocol's, and 1 for the bags)")
     teachers.add_argument("--overwrite", action="store_true", help="replace existing files in DIR")
     teachers.set_defaults(func=run_teachers)
 
@@ -60,6 +63,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     imp.add_argument("--active-threshold", type=float, default=None, metavar="TAU",
                      help="PMF active-region threshold (default 1e-13, ~6x faster, same beliefs; 0: whole grid)")
     imp.add_argument("--strict", action="store_true", help="write nothing if any bag fails")
+    imp.add_argument("--workers", type=int, default=1, metavar="N",
+                     help="worker processes reading the bags (-1: all cores; default 1)")
     imp.set_defaults(func=run_import)
 
 
@@ -112,7 +117,7 @@ def run_teachers(args: argparse.Namespace) -> int:
     else:
         with _bar(len(demos), f"writing {args.format} bags") as bar:
             paths = export_bags(demos, args.out, format=args.format, storage=args.storage, compression=args.compress,
-                                overwrite=args.overwrite, progress=bar.update)
+                                overwrite=args.overwrite, progress=bar.update, n_jobs=args.jobs or 1)
         written = f"{len(paths)} bags and index.json in {args.out}"
     success = sum(bool(d.meta.get("success", False)) for d in demos)
     print(f"{len(demos)} demonstrations ({success} successful, seed {args.seed}): {written}")
@@ -172,12 +177,14 @@ def run_import(args: argparse.Namespace) -> int:
 
     if args.out.suffix != ".npz":
         raise ValueError(f"--out must be a .npz file, got {args.out}")
+    if args.workers == 0:
+        raise ValueError("--workers must be a positive number of processes or -1 (all cores)")
     if not args.out.parent.is_dir():
         raise FileNotFoundError(f"--out directory {args.out.parent} does not exist")
     options = _options(args)
     bags, errors = find_bags(args.paths)
     with _bar(len(bags), "importing") as bar:
-        result = import_bags(bags, options, progress=bar.update)
+        result = import_bags(bags, options, progress=bar.update, n_jobs=args.workers)
     errors += list(result.errors)
     demos = list(result.demos)
     tau = ACTIVE_THRESHOLD if args.active_threshold is None else args.active_threshold
@@ -208,7 +215,7 @@ def run_import(args: argparse.Namespace) -> int:
         print(f"pbdpomdp import: {len(errors)} bag(s) failed and --strict is set; nothing written", file=sys.stderr)
         return 1
     meta = {"sources": [str(p) for p in args.paths], "options": {
-        k: v for k, v in vars(args).items() if k not in ("func", "paths", "out", "transform") and not callable(v)}}
+        k: v for k, v in vars(args).items() if k not in ("func", "paths", "out", "transform", "workers") and not callable(v)}}
     if not args.no_beliefs:
         meta["beliefs"] = {"filter": "PointMassFilter", "grid": Grid.standard().to_json(), "active_threshold": tau,
                            "prior": DEFAULT_PRIOR.to_json(), "sockets": "each demonstration's meta['socket'] (A if absent)"}

@@ -71,11 +71,11 @@ def run(args: argparse.Namespace) -> int:
     bags = out / "bags"
     print(f"[2/5] writing ROS 1 bags into {bags} ...", flush=True)
     with tqdm(total=len(demos), unit="bag", leave=False) as bar:
-        export_bags(demos, bags, format="ros1", overwrite=True, progress=bar.update)
+        export_bags(demos, bags, format="ros1", overwrite=True, progress=bar.update, n_jobs=args.workers)
 
     print("[3/5] importing the bags (beliefs replayed by the point-mass filter) ...", flush=True)
     with tqdm(total=len(demos), unit="bag", leave=False) as bar:
-        imported = import_bags([bags], ImportOptions(), progress=bar.update)
+        imported = import_bags([bags], ImportOptions(), progress=bar.update, n_jobs=args.workers)
     imported.raise_if_failed()
     socket_a = imported.demos.select(socket="A")
     pmf = PointMassFilter(World.default("A"), search_grid(), active_threshold=ACTIVE_THRESHOLD)

@@ -42,15 +42,26 @@ Import (:func:`import_bag`, :func:`import_bags`), topics configurable (:class:`I
   Samples holding NaN are dropped, logged and counted in ``meta["import"]["dropped_nan"]``.
   :func:`import_bags` imports many files, collects the failures with their file names and returns
   them beside the demonstrations of the good files (:class:`ImportResult`).
+
+Speed: rosbags' writers and ``AnyReader`` hold the containers, but the geometry messages are not
+(de)serialised one object at a time: :mod:`pbdpomdp.io._rosmsg` builds a whole stream's bytes with
+NumPy (the same bytes as rosbags' serialisers) and decodes a whole stream's raw messages at once when
+it can vouch for them (the bag defines the type with the known layout, every message is the first
+one's bytes but for its numbers, and rosbags reads the first and last to the same bits); anything else
+is deserialised by rosbags message by message, as before. :func:`export_bags` and
+:func:`import_bags` take ``n_jobs`` worker processes (joblib), with the same files, demonstrations,
+order, errors and log records whatever it is.
 """
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import math
 import os
 import shutil
 import tempfile
+import traceback
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -59,6 +70,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
+from pbdpomdp.io import _rosmsg
 from pbdpomdp.io.dataset import DEFAULT_PRIOR, DemoSet, Demonstration
 from pbdpomdp.world import feature_from_wrench
 
@@ -97,7 +109,76 @@ class BagError(ValueError):
 
     def __init__(self, path: Path | str, message: str) -> None:
         self.path = Path(path)
+        self.detail = message
         super().__init__(f"{self.path}: {message}")
+
+    def __reduce__(self):  # pickled back from an import_bags worker process
+        return type(self), (self.path, self.detail)
+
+
+# -- worker processes ---------------------------------------------------------------------------
+def _check_jobs(n_jobs: Any) -> int:
+    """Worker processes for ``n_jobs``, counted as joblib does: a positive int, or -1 for one per core,
+    -2 for all cores but one, ... (at least 1)."""
+    if isinstance(n_jobs, (bool, np.bool_)) or not isinstance(n_jobs, (int, np.integer)) or n_jobs == 0:
+        raise ValueError(f"n_jobs must be a non-zero int (-1: one per core), got {n_jobs!r}")
+    return int(n_jobs) if n_jobs >= 1 else max(1, (os.cpu_count() or 1) + 1 + int(n_jobs))
+
+
+class _Records(logging.Handler):
+    """Keeps this module's log records in a worker process, to be handled again in the parent."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.records: list[logging.LogRecord] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        record.msg, record.args, record.exc_info = record.getMessage(), None, None  # picklable whatever the args
+        self.records.append(record)
+
+
+def _in_worker(function: Callable, level: int, *args: Any) -> tuple[Any, list[logging.LogRecord]]:
+    """``function(*args)`` (its result, or the Exception it raised) and the records it logged at ``level`` and up."""
+    handler = _Records()
+    saved = log.level, log.propagate
+    log.addHandler(handler)
+    log.setLevel(level)
+    log.propagate = False
+    try:
+        try:
+            result = function(*args)
+        except Exception as error:  # returned, not raised: the parent decides, in the bags' order
+            if not isinstance(error, (BagError, FileNotFoundError)):  # a failure import_bags does not collect
+                error.add_note(f"in worker process {os.getpid()}:\n{traceback.format_exc().rstrip()}")
+            result = error
+    finally:
+        log.removeHandler(handler)
+        log.setLevel(saved[0])
+        log.propagate = saved[1]
+    return result, handler.records
+
+
+def _run_each(function: Callable, tasks: Sequence[tuple], n_jobs: int) -> Iterable[Any]:
+    """``function(*task)`` for each task, results (or the Exception raised) yielded in the tasks' order.
+
+    With ``n_jobs`` > 1 the tasks run on joblib ("loky") worker processes; what they log is handled
+    again here, just before their result is yielded, so logging is the same as in one process.
+    """
+    if n_jobs == 1 or len(tasks) < 2:
+        for task in tasks:
+            try:
+                yield function(*task)
+            except Exception as error:
+                yield error
+        return
+    from joblib import Parallel, delayed
+
+    parallel = Parallel(n_jobs=min(n_jobs, len(tasks)), backend="loky", return_as="generator")
+    level = log.getEffectiveLevel()
+    for result, records in parallel(delayed(_in_worker)(function, level, *task) for task in tasks):
+        for record in records:
+            log.handle(record)
+        yield result
 
 
 # -- options ------------------------------------------------------------------------------------
@@ -268,14 +349,12 @@ def bag_format(path: str | os.PathLike) -> BagFormat:
     return "ros1" if Path(path).suffix == ".bag" else "ros2"
 
 
+@functools.cache
 def _typestore(fmt: BagFormat):
+    """The reference typestore of ``fmt`` (built once per process, ~6 ms; only read, never registered into)."""
     from rosbags.typesys import Stores, get_typestore
 
     return get_typestore(Stores.ROS1_NOETIC if fmt == "ros1" else Stores.ROS2_HUMBLE)
-
-
-def _split_ns(ns: int) -> tuple[int, int]:
-    return int(ns // 1_000_000_000), int(ns % 1_000_000_000)
 
 
 def _poses_of(demo: Demonstration, start_position: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, str]:
@@ -292,11 +371,13 @@ def _poses_of(demo: Demonstration, start_position: np.ndarray | None) -> tuple[n
 
 def _write_messages(writer, fmt: BagFormat, demo: Demonstration, *, twist: bool, epoch_ns: int,
                     frame_id: str, start_position: np.ndarray | None) -> None:
+    """Write the meta message and, per sample, the wrench, pose and (optionally) twist messages.
+
+    Each stream's messages are serialised at once by :func:`pbdpomdp.io._rosmsg.encode` (the same
+    bytes as rosbags' serialisers, which still write the one meta ``String``); the writer gets them
+    in the same order as one by one: meta, then wrench, pose, twist of sample 0, of sample 1, ...
+    """
     store = _typestore(fmt)
-    types = store.types
-    Time, Header = types["builtin_interfaces/msg/Time"], types["std_msgs/msg/Header"]
-    Vector3, Point, Quaternion = (types[f"geometry_msgs/msg/{n}"] for n in ("Vector3", "Point", "Quaternion"))
-    Wrench, Pose, Twist = (types[f"geometry_msgs/msg/{n}"] for n in ("Wrench", "Pose", "Twist"))
     serialize = store.serialize_ros1 if fmt == "ros1" else store.serialize_cdr
     kwargs = {"typestore": store}
     wrench_c = writer.add_connection(WRENCH_TOPIC, WRENCH_STAMPED, **kwargs)
@@ -308,12 +389,6 @@ def _write_messages(writer, fmt: BagFormat, demo: Demonstration, *, twist: bool,
         raise ValueError(f"epoch + time must be non-negative for ROS stamps, got {stamps[0] * 1e-9} s")
     positions, quats, pose_source = _poses_of(demo, start_position)
 
-    def header(i: int, ns: int, frame: str):
-        sec, nsec = _split_ns(ns)
-        if fmt == "ros1":
-            return Header(seq=i, stamp=Time(sec=sec, nanosec=nsec), frame_id=frame)
-        return Header(stamp=Time(sec=sec, nanosec=nsec), frame_id=frame)
-
     def time_of(index: int | None) -> float | None:
         return None if index is None else float(demo.time[index])
 
@@ -322,26 +397,17 @@ def _write_messages(writer, fmt: BagFormat, demo: Demonstration, *, twist: bool,
         "edge_time": time_of(demo.edge_at), "connected_time": time_of(demo.connected_at),
         "pose_source": pose_source, "wrench_tared": True, "frame": frame_id, "samples": len(demo),
     }
-    writer.write(meta_c, int(stamps[0]), serialize(types[STRING](data=json.dumps(info)), STRING))
+    streams = [(wrench_c, _rosmsg.encode(fmt, WRENCH_STAMPED, demo.wrench, stamps_ns=stamps, frame_id="ft_sensor")),
+               (pose_c, _rosmsg.encode(fmt, POSE_STAMPED, np.hstack([positions, quats]), stamps_ns=stamps,
+                                       frame_id=frame_id))]
+    if twist_c is not None:
+        streams.append((twist_c, _rosmsg.encode(fmt, TWIST_STAMPED, np.hstack([demo.velocity, demo.angular_velocity]),
+                                                stamps_ns=stamps, frame_id=frame_id)))
+    writer.write(meta_c, int(stamps[0]), serialize(store.types[STRING](data=json.dumps(info)), STRING))
+    views = [(connection, memoryview(data), size) for connection, (data, size) in streams]
     for i, ns in enumerate(stamps.tolist()):
-        w, p, q = demo.wrench[i], positions[i], quats[i]
-        message = types[WRENCH_STAMPED](
-            header=header(i, ns, "ft_sensor"),
-            wrench=Wrench(force=Vector3(x=w[0], y=w[1], z=w[2]), torque=Vector3(x=w[3], y=w[4], z=w[5])),
-        )
-        writer.write(wrench_c, ns, serialize(message, WRENCH_STAMPED))
-        message = types[POSE_STAMPED](
-            header=header(i, ns, frame_id),
-            pose=Pose(position=Point(x=p[0], y=p[1], z=p[2]), orientation=Quaternion(x=q[0], y=q[1], z=q[2], w=q[3])),
-        )
-        writer.write(pose_c, ns, serialize(message, POSE_STAMPED))
-        if twist_c is not None:
-            v, o = demo.velocity[i], demo.angular_velocity[i]
-            message = types[TWIST_STAMPED](
-                header=header(i, ns, frame_id),
-                twist=Twist(linear=Vector3(x=v[0], y=v[1], z=v[2]), angular=Vector3(x=o[0], y=o[1], z=o[2])),
-            )
-            writer.write(twist_c, ns, serialize(message, TWIST_STAMPED))
+        for connection, data, size in views:
+            writer.write(connection, ns, data[i * size:(i + 1) * size])
 
 
 def _write_bag(demo: Demonstration, path: Path, fmt: BagFormat, storage: Storage, ros2_version: int,
@@ -445,15 +511,19 @@ def _bag_name(index: int, fmt: BagFormat) -> str:
 
 def export_bags(demos: DemoSet | Sequence[Demonstration], out_dir: str | os.PathLike, *, format: BagFormat = "ros1",
                 storage: Storage = "sqlite3", overwrite: bool = False,
-                progress: Callable[[int], None] | None = None, **options: Any) -> list[Path]:
+                progress: Callable[[int], None] | None = None, n_jobs: int = 1, **options: Any) -> list[Path]:
     """Write one bag per demonstration into ``out_dir`` plus ``index.json`` (file names and metadata).
 
     Bags are named ``trial_000.bag`` (ROS 1) or ``trial_000/`` (ROS 2). All are written into a staging
     directory first and moved in at the end, the index last, so a failure leaves ``out_dir`` as it was.
-    ``progress`` is called with 1 after each bag; other keyword arguments go to :func:`export_bag`.
+    ``progress`` is called with 1 after each bag, in order; other keyword arguments go to
+    :func:`export_bag`. ``n_jobs`` worker processes (joblib; -1: one per core) write the bags; the
+    files are the same whatever it is. A failure raises the first failing bag's error, after every
+    worker has finished (so nothing is left writing into the staging directory when it is removed).
     """
     out_dir = Path(out_dir)
     demos = list(demos)
+    n_jobs = _check_jobs(n_jobs)
     out_dir.mkdir(parents=True, exist_ok=True)
     names = [_bag_name(i, format) for i in range(len(demos))]
     clashes = [n for n in names + [INDEX_NAME] if (out_dir / n).exists()]
@@ -462,10 +532,17 @@ def export_bags(demos: DemoSet | Sequence[Demonstration], out_dir: str | os.Path
                               "(pass overwrite=True to replace)")
     staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=out_dir))
     try:
-        for name, demo in zip(names, demos):
-            export_bag(demo, staging / name, format=format, storage=storage, **options)
-            if progress is not None:
+        tasks = [(demo, staging / name, format, storage, options) for name, demo in zip(names, demos)]
+        failure = None
+        for result in _run_each(_export_task, tasks, n_jobs):
+            if isinstance(result, Exception):
+                failure = failure or result
+                if n_jobs == 1:
+                    break  # nothing else is running: stop here, as one bag after the other always did
+            elif failure is None and progress is not None:
                 progress(1)
+        if failure is not None:
+            raise failure
         index = {
             "format": INDEX_FORMAT, "version": 1, "bag_format": format,
             "storage": storage if format == "ros2" else None,
@@ -479,6 +556,10 @@ def export_bags(demos: DemoSet | Sequence[Demonstration], out_dir: str | os.Path
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return [out_dir / name for name in names]
+
+
+def _export_task(demo: Demonstration, path: Path, format: BagFormat, storage: Storage, options: dict) -> Path:
+    return export_bag(demo, path, format=format, storage=storage, **options)
 
 
 # -- reading ------------------------------------------------------------------------------------
@@ -522,8 +603,48 @@ def _values_of(message: Any, msgtype: str) -> list[float]:
     raise AssertionError(msgtype)  # pragma: no cover - types are checked before reading
 
 
-def _read(path: Path, options: ImportOptions) -> tuple[dict[str, _Stream], dict | None, dict]:
-    """Read the wanted topics of ``path``; returns streams by role, the JSON meta message and topic info."""
+def _decode_stream(reader: Any, fmt: BagFormat, topic: str, msgtype: str,
+                   messages: Sequence[tuple[Any, int, Any]]) -> tuple[np.ndarray, np.ndarray] | None:
+    """(stamps (N,) int64 ns, values (N, d) float64) of ``topic`` decoded at once, or None (read it slowly).
+
+    Only when every connection of the topic has ``msgtype`` defined by the bag with the layout the
+    codec knows (:func:`pbdpomdp.io._rosmsg.layout_of`), the codec validates the raw messages
+    (:func:`pbdpomdp.io._rosmsg.decode`), and rosbags' reading of the first and the last message (by
+    the reference typestore, whose definition has the same layout) gives the same stamp and float bits.
+    """
+    expected = _rosmsg.layout(fmt, msgtype)
+    connections = [c for c in reader.connections if c.topic == topic]
+    if expected is None or any(c.msgtype != msgtype or _rosmsg.layout_of(reader.typestore, c.msgtype) != expected
+                               for c in connections):
+        return None
+    chosen = [(bag_ns, raw) for connection, bag_ns, raw in messages if connection.topic == topic]
+    decoded = _rosmsg.decode(fmt, msgtype, [raw for _, raw in chosen])
+    if decoded is None:
+        return None
+    stamps, values = decoded
+    if msgtype == WRENCH:  # unstamped: the bag's times are the clock
+        stamps = np.array([bag_ns for bag_ns, _ in chosen], dtype=np.int64)
+    store = _typestore(fmt)  # the same layout as the bag's definition, and its deserialisers compiled once
+    deserialize = store.deserialize_cdr if fmt == "ros2" else store.deserialize_ros1
+    for i in sorted({0, len(chosen) - 1}):
+        try:
+            message = deserialize(chosen[i][1], msgtype)
+        except Exception:
+            return None
+        stamp = chosen[i][0] if msgtype == WRENCH else _stamp_ns(message)
+        if stamp != stamps[i] or not np.array_equal(np.array(_values_of(message, msgtype), dtype=np.float64).view(np.uint64),
+                                                    values[i].view(np.uint64)):
+            log.debug("%s: the fast decoding of %s disagrees with rosbags; read one message at a time", topic, msgtype)
+            return None
+    return stamps, values
+
+
+def _read(path: Path, options: ImportOptions, fast_decode: bool = True) -> tuple[dict[str, _Stream], dict | None, dict]:
+    """Read the wanted topics of ``path``; returns streams by role, the JSON meta message and topic info.
+
+    ``fast_decode`` False deserialises every message with rosbags (the reference the fast path is
+    tested against).
+    """
     from rosbags.highlevel import AnyReader
 
     try:
@@ -566,21 +687,39 @@ def _read(path: Path, options: ImportOptions) -> tuple[dict[str, _Stream], dict 
                         topics[meta_topic].msgtype, STRING)
             meta_topic = None
         by_topic = {topic: role for role, (topic, _) in wanted.items()}
-        rows: dict[str, list] = {role: [] for role in wanted}
-        stamps: dict[str, list] = {role: [] for role in wanted}
-        meta_text = None
         connections = [c for c in reader.connections if c.topic in by_topic or c.topic == meta_topic]
+        messages: list[tuple[Any, int, Any]] = []  # (connection, bag time ns, raw) in the reader's order
+        broken = None
         try:
-            for connection, bag_ns, raw in reader.messages(connections=connections):
+            messages.extend(reader.messages(connections=connections))
+        except Exception as error:  # keeps what was read before the damage (see below)
+            broken = error
+        fast = {}
+        if fast_decode and broken is None:
+            fmt: BagFormat = "ros2" if reader.is2 else "ros1"
+            for role, (topic, msgtype) in wanted.items():
+                decoded = _decode_stream(reader, fmt, topic, msgtype, messages)
+                if decoded is not None:
+                    fast[role] = decoded
+        # Every other message through rosbags, one at a time and in the bag's order, as before. Skipping
+        # the streams decoded above changes no error: rosbags reads each of their messages (the first
+        # one's bytes with other numbers), so the first message that fails is the same as before.
+        rows: dict[str, list] = {role: [] for role in wanted if role not in fast}
+        stamps: dict[str, list] = {role: [] for role in rows}
+        meta_text = None
+        try:
+            for connection, bag_ns, raw in messages:
+                role = by_topic.get(connection.topic)
+                if role in fast:
+                    continue
                 message = reader.deserialize(raw, connection.msgtype)
-                if connection.topic == meta_topic:
+                if role is None:  # the meta topic
                     meta_text = meta_text if meta_text is not None else message.data
                     continue
-                role = by_topic[connection.topic]
                 rows[role].append(_values_of(message, connection.msgtype))
                 stamps[role].append(bag_ns if connection.msgtype == WRENCH else _stamp_ns(message))
-        except BagError:
-            raise
+            if broken is not None:
+                raise broken
         except Exception as error:
             raise BagError(path, f"cannot read the bag's messages (truncated or corrupt?): "
                                  f"{type(error).__name__}: {error}") from None
@@ -591,6 +730,9 @@ def _read(path: Path, options: ImportOptions) -> tuple[dict[str, _Stream], dict 
             pass
     streams = {}
     for role, (topic, msgtype) in wanted.items():
+        if role in fast:
+            streams[role] = _Stream(topic, msgtype, *fast[role])
+            continue
         if not rows[role]:
             raise BagError(path, f"{role} topic {topic!r} yielded no messages although the bag's index lists "
                                  f"{topics[topic].msgcount} (corrupt?)")
@@ -756,13 +898,17 @@ def import_bag(path: str | os.PathLike, options: ImportOptions | None = None, **
     BagError
         Anything wrong with the bag (see the module docstring); the message names the file.
     """
-    path = Path(path)
     options = ImportOptions() if options is None else options
     if overrides:
         options = replace(options, **overrides)
+    return _import_bag(Path(path), options)
+
+
+def _import_bag(path: Path, options: ImportOptions, fast_decode: bool = True) -> Demonstration:
+    """:func:`import_bag` with explicit options; ``fast_decode`` False reads every message with rosbags."""
     if not path.exists():
         raise FileNotFoundError(f"bag {path} does not exist")
-    streams, info, topic_types = _read(path, options)
+    streams, info, topic_types = _read(path, options, fast_decode)
     streams = {role: _clean(path, stream) for role, stream in streams.items()}
     info = info or {}
     wrench = streams["wrench"]
@@ -879,22 +1025,29 @@ class ImportResult:
 
 
 def import_bags(paths: Iterable[str | os.PathLike], options: ImportOptions | None = None, *,
-                meta: Mapping | None = None, progress: Callable[[int], None] | None = None) -> ImportResult:
+                meta: Mapping | None = None, progress: Callable[[int], None] | None = None,
+                n_jobs: int = 1) -> ImportResult:
     """Import every bag under ``paths`` (see :func:`find_bags`); a bad file does not stop the others.
 
     Errors are collected, not raised: each bad file appears in ``ImportResult.errors`` with its path
     and the error (``BagError``, ``FileNotFoundError``), and the good files' demonstrations are in
     ``ImportResult.demos`` (set meta ``meta``, plus ``"sources"``). Call ``raise_if_failed()`` to turn
-    failures into one ValueError. ``progress`` is called with 1 after each bag.
+    failures into one ValueError. ``progress`` is called with 1 after each bag, in order. ``n_jobs``
+    worker processes (joblib; -1: one per core) import the bags; the result, the order and what is
+    logged are the same whatever it is.
     """
+    n_jobs = _check_jobs(n_jobs)
+    options = ImportOptions() if options is None else options
     bags, errors = find_bags(paths)
     demos = []
-    for bag in bags:
-        try:
-            demos.append(import_bag(bag, options))
-        except (BagError, FileNotFoundError) as error:
-            log.warning("skipping %s", error)
-            errors.append((bag, error))
+    for bag, result in zip(bags, _run_each(_import_bag, [(bag, options) for bag in bags], n_jobs)):
+        if isinstance(result, (BagError, FileNotFoundError)):
+            log.warning("skipping %s", result)
+            errors.append((bag, result))
+        elif isinstance(result, Exception):
+            raise result
+        else:
+            demos.append(result)
         if progress is not None:
             progress(1)
     set_meta = dict(meta or {})
