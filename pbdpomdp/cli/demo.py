@@ -34,13 +34,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("demo", help="teachers -> ROS bags -> import -> GMM/Q-EM -> Experiment 1")
     parser.add_argument("--out", type=Path, default=Path("pbdpomdp-demo"), metavar="DIR",
                         help="output folder (default ./pbdpomdp-demo)")
-    parser.add_argument("--quick", action="store_true", help="a smoke run (1 trial per teacher, 2 searches; under a minute, numba compilation included)")
+    parser.add_argument("--quick", action="store_true", help="a smoke run (1 trial per teacher, 2 searches, EM on 5,000 policy samples; under a minute, numba compilation included)")
     parser.add_argument("--seed", type=int, default=0, help="root seed")
     parser.add_argument("--trials", type=_positive, default=None, metavar="N",
                         help=f"trials per teacher and socket (default {TRIALS}, the thesis's protocol; --quick: 1)")
     parser.add_argument("--runs", type=_positive, default=None, metavar="N",
                         help=f"searches per policy and condition (default {RUNS}, the thesis's; --quick: 2)")
-    parser.add_argument("--workers", type=int, default=2, metavar="N", help="worker processes")
+    parser.add_argument("--workers", type=_positive, default=2, metavar="N", help="worker processes (default 2)")
     parser.set_defaults(func=run)
 
 
@@ -62,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
     trials = args.trials or (1 if args.quick else TRIALS)
     runs = args.runs or (2 if args.quick else RUNS)
     settings = RolloutSettings(max_steps=2500 if args.quick else 8000)
+    # --quick learns from few policy samples, as the studies' quick runs do (EM's cost is per sample).
+    em_samples = exp1.Config.quick().em_samples if args.quick else exp1.Config().em_samples
     started = time.time()
 
     print(f"[1/5] simulating 10 teachers x {trials} trials x 2 sockets ...", flush=True)
@@ -83,13 +85,13 @@ def run(args: argparse.Namespace) -> int:
     socket_a.save(out / "socket_a_demonstrations.npz")
 
     print(f"[4/5] learning GMM and Q-EM from {len(socket_a)} socket-A demonstrations ...", flush=True)
-    learned = learn_gmm_qem(socket_a, args.seed, n_jobs=args.workers)
+    learned = learn_gmm_qem(socket_a, args.seed, em_samples=em_samples, n_jobs=args.workers)
     learned["GMM"].save(out / "policy_gmm.npz")
     learned["Q-EM"].save(out / "policy_qem.npz")
 
     print(f"[5/5] Experiment 1: {runs} searches per policy and condition ...", flush=True)
     config = dataclasses.replace(exp1.Config(), seed=args.seed, runs=runs, trials_per_socket=trials,
-                                 settings=settings)
+                                 settings=settings, em_samples=em_samples)
     bar = tqdm(total=0, unit="search", leave=False)
 
     def progress(done: int, total: int) -> None:
@@ -102,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
     bar.close()
     results.sections.append(("Demo", f"Policies learned from {len(socket_a)} socket-A demonstrations imported "
                                      f"from ROS 1 bags written by the simulated teachers ({len(demos)} trials)."))
-    files = results.save(out / "exp1")
+    files = results.save(out / "exp1", n_jobs=args.workers)
 
     print()
     print(results.summary_markdown().split("\n\nPairwise")[0])
