@@ -441,8 +441,10 @@ def compress_stats(pdf, bbox, lower, resolution, with_plogp, rtol):
 
     Returns (total, mean (3,), covariance (3, 3), sum of p log p, max mass, MAP index (3,)): the
     moments of :func:`moments` (to round-off: the sums are reordered so that they vectorise) and the
-    index of :func:`map_index` (exactly: the tied set and its integer index sums do not depend on the
-    order). Pass 1: total, first moments, maximum; pass 2: covariance, the tied set's count and index
+    index of :func:`map_index` (the same tied set and integer index sums, whatever the order; but
+    fast math divides the sums by the count as a product with its reciprocal, so where two tied cells
+    are equidistant from the centroid — a symmetric tied set — it may take the other of the two:
+    left as it is, the studies' results depend on it). Pass 1: total, first moments, maximum; pass 2: covariance, the tied set's count and index
     sum; pass 3: the tied cell nearest the tied set's centroid (skipped when only one cell is tied: the
     centroid is that cell).
     """

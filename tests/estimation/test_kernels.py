@@ -171,7 +171,24 @@ def test_compress_stats_is_moments_and_map_index(seed, with_plogp, kind):
     moments = K.moments(pdf, bbox, lower, res, with_plogp)
     for a, b in zip(got[:5], moments):
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-15)  # the same sums, reordered
-    np.testing.assert_array_equal(got[5], K.map_index(pdf, bbox, 1e-9))
     twin = K.compress_stats_numpy(pdf, bbox, lower, res, with_plogp, 1e-9)
     np.testing.assert_allclose(got[2], twin[2], rtol=1e-9, atol=1e-15)
-    np.testing.assert_array_equal(got[5], twin[5])
+    # The MAP: a tied cell nearest the tied set's centroid. Under fast math compress_stats divides the
+    # index sums by the count as a product with its reciprocal, so of two cells equidistant from the
+    # centroid (a symmetric tied set) it may take the other one than map_index: the same cell whenever
+    # the nearest is unique, one of the equidistant nearest otherwise.
+    nearest = _nearest_tied_cells(pdf, bbox, 1e-9)
+    for index in (got[5], K.map_index(pdf, bbox, 1e-9), twin[5]):
+        assert tuple(int(v) for v in index) in nearest
+    if len(nearest) == 1:
+        np.testing.assert_array_equal(got[5], K.map_index(pdf, bbox, 1e-9))
+        np.testing.assert_array_equal(got[5], twin[5])
+
+
+def _nearest_tied_cells(pdf, bbox, rtol):
+    """The tied cells (mass >= (1 - rtol) max over bbox) nearest the tied set's centroid, to round-off."""
+    view = tuple(slice(bbox[2 * a], bbox[2 * a + 1]) for a in range(3))
+    block = pdf[view]
+    tied = np.argwhere(block >= (1.0 - rtol) * block.max()) + np.asarray(bbox)[0::2]
+    d = ((tied - tied.mean(axis=0)) ** 2).sum(axis=1)
+    return {tuple(int(v) for v in t) for t in tied[d <= d.min() * (1 + 1e-9) + 1e-12]}
