@@ -39,8 +39,10 @@ __all__ = ["supports", "run"]
 _KINDS = {GMMPolicy: R.GMM, GreedyPolicy: R.GREEDY, SpiralPolicy: R.SPIRAL, NoisyGreedyDemonstrator: R.NOISY_GREEDY}
 _SPIRAL_PHASES = ("approach", "centre", "spiral")  # SpiralPolicy.phase_ by R.APPROACH, R.CENTRE, R.SPIRALLING
 _MODULATIONS = {"direction": R.MOD_DIRECTION, "tangential": R.MOD_TANGENTIAL, "edges": R.MOD_EDGES}
-#: The observation streams the kernel records, in its order (search_rollout's ``_RECORDED`` names).
-_STREAMS = ("time", "velocity", "angular_velocity", "wrench", "feature", "true_position")
+#: The observation streams the kernel records: their columns (search_rollout's ``_RECORDED`` names).
+_STREAMS = {"time": R.REC_TIME, "velocity": slice(R.REC_VELOCITY, R.REC_VELOCITY + 3),
+            "angular_velocity": slice(R.REC_ANGULAR, R.REC_ANGULAR + 3), "wrench": slice(R.REC_WRENCH, R.REC_WRENCH + 6),
+            "feature": R.REC_FEATURE, "true_position": slice(R.REC_POSITION, R.REC_POSITION + 3)}
 _EVIDENCE_NONE = -1  # no update ran in the kernel yet: the filter's log evidence stands
 _MESSAGES = {
     R.BAD_OBSERVATION: 'observation["velocity"] and observation["wrench"] must be finite vectors',
@@ -125,7 +127,7 @@ class _Rollout:
         self.kind = kind = _KINDS[type(policy)]
         self.tables, self.have = _tables(filt.cells_)
         self.bbox = np.array(filt.bbox_, dtype=np.int64)
-        self.cache = (np.zeros(3), np.zeros(3), np.zeros((3, 3)), np.zeros(3))  # map, mean, cov, coefficients
+        self.cache = np.zeros(R.N_CACHE)
         self.solids = tuple(np.ascontiguousarray(c, dtype=np.float64) for c in filt.world._corners("solids"))
         self.tips = np.ascontiguousarray(PLUG_TIPS, dtype=np.float64)
         remaining = cfg.max_steps - env.steps
@@ -150,10 +152,7 @@ class _Rollout:
         position = first.observation["true_position"]
         self.path = np.zeros((remaining // path_stride + 2, 3))
         self.path[0] = position
-        self.first_contact = np.zeros(3)
-        rows = remaining + 1 if record else 0
-        self.recording = (np.zeros(rows), np.zeros((rows, 3)), np.zeros((rows, 3)), np.zeros((rows, 6)),
-                          np.zeros(rows), np.zeros((rows, 3)))
+        self.recording = np.zeros((remaining + 1 if record else 0, R.N_REC))
         self.fs, self.ist = np.zeros(R.N_FS), np.zeros(R.N_IST, dtype=np.int64)
         fs, ist = self.fs, self.ist
         fs[R.F_LX], fs[R.F_LY], fs[R.F_LZ] = (float(v) for v in position)
@@ -200,9 +199,9 @@ class _Rollout:
         cached = filt._cached
         ist[R.I_CACHE_VALID] = cached is not None
         if cached is not None:
-            for array, value in zip(self.cache[:3], (cached.map_position, cached.mean, cached.covariance)):
-                array[...] = value
-            R._characteristic(self.cache[2], self.cache[3])
+            cached._widened_determinant(0.0)  # computes (and keeps) its coefficients
+            self.cache[:] = np.concatenate([cached.map_position, cached.mean, cached.covariance.ravel(),
+                                            cached.__dict__["_characteristic"]])
         fs[R.F_PENDING], fs[R.F_TRAVEL] = filt._pending, filt._travel
         fs[R.F_DROPPED], fs[R.F_LAST_DROPPED] = filt.dropped_mass_, filt.last_dropped_
         ist[R.I_LAST_FEATURE] = filt._last_feature
@@ -233,7 +232,9 @@ class _Rollout:
             filt.log_evidence_ = float(np.log(max(float(fs[R.F_EXPLAINED]), filt.likelihood.miss**5)))
         filt._cached = None
         if ist[R.I_CACHE_VALID]:
-            cached = Belief._trusted(self.cache[0].copy(), 0.0, self.cache[1].copy(), self.cache[2].copy())
+            cache = self.cache
+            cached = Belief._trusted(cache[R.CACHE_MAP:R.CACHE_MAP + 3].copy(), 0.0, cache[R.CACHE_MEAN:R.CACHE_MEAN + 3].copy(),
+                                     cache[R.CACHE_COV:R.CACHE_COV + 9].reshape(3, 3).copy())
             object.__setattr__(cached, "entropy", _widened_entropy(cached, 0.0))
             filt._cached = cached
         if ist[R.I_HAS_TIME]:
@@ -267,10 +268,10 @@ class _Rollout:
         filt, env = self.filt, self.env
         cells = filt.cells_
         return (*self.pdfs, cells.free, cells.blocked, cells.n_blocked, self.tables, self.have, self.bbox,
-                filt._offset, filt._pressed, *self.cache, filt.grid.lower, *self.solids, self.tips,
+                filt._offset, filt._pressed, self.cache, filt.grid.lower, *self.solids, self.tips,
                 env._state, env._out, env._command, env._noise, env._lower, env._upper, env._tips, env._work,
                 env._holes, env._params, *self.gmm_arrays, self.b, self.current, self.direction, self.normals,
-                self.perturbation, self.path, self.first_contact, *self.recording, self.fs, self.ist, self.cf, self.ci,
+                self.perturbation, self.path, self.recording, self.fs, self.ist, self.cf, self.ci,
                 self.addresses)
 
     def steps(self) -> None:
@@ -310,11 +311,12 @@ class _Rollout:
         path = self.path[:int(ist[R.I_PATH])].tolist()
         path.append(last)
         success = bool(ist[R.I_SOCKET])
-        first_contact = self.first_contact.tolist() if ist[R.I_FIRST_CONTACT] else (last if success else None)
+        first_contact = ([float(v) for v in self.fs[R.F_FCX:R.F_FCZ + 1]] if ist[R.I_FIRST_CONTACT]
+                         else (last if success else None))
         extra = {}
         if record is not None:
-            streams = dict(zip(_STREAMS, self.recording))
-            extra["recording"] = {name: streams[name][:steps + 1].copy() for name in record}
+            rows = self.recording[:steps + 1]
+            extra["recording"] = {name: rows[:, _STREAMS[name]].copy() for name in record}
         return {
             **extra,
             "distance": float(self.fs[R.F_DISTANCE]),

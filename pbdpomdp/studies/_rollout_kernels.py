@@ -62,8 +62,8 @@ EVIDENCE_SKIPPED, EVIDENCE_APPLIED, EVIDENCE_RECOVERED = 0, 1, 2
 
 # fs: float scalars.
 (F_PENDING, F_TRAVEL, F_LAST_TIME, F_DISTANCE, F_LX, F_LY, F_LZ, F_TOTAL, F_EXPLAINED, F_DROPPED,
- F_LAST_DROPPED, F_BX, F_BY, F_BZ, F_BH, F_OX, F_OY, F_OZ, F_VARIANCE) = range(19)
-N_FS = 19
+ F_LAST_DROPPED, F_BX, F_BY, F_BZ, F_BH, F_OX, F_OY, F_OZ, F_VARIANCE, F_FCX, F_FCY, F_FCZ) = range(22)
+N_FS = 22
 # ist: integer scalars.
 (I_PHASE, I_WHICH, I_LAST_FEATURE, I_HAS_TIME, I_CACHE_VALID, I_TOUCHED, I_AGENT_STEPS, I_ENV_STEPS, I_ROW,
  I_FEATURE, I_SOCKET, I_STEPS, I_PATH, I_FIRST_CONTACT, I_SPIRAL, I_NORMAL, I_EVIDENCE, I_DETAIL, I_CHANGED,
@@ -117,6 +117,11 @@ KERNELS = (K.shift_blocked, K.diffuse_blocked, K.multiply_total, K.scale_crop, K
 (A_SHIFT_BLOCKED, A_DIFFUSE_BLOCKED, A_MULTIPLY_TOTAL, A_SCALE_CROP, A_ZERO_OUTSIDE, A_COMPRESS_STATS, A_MAP_INDEX,
  A_ADVANCE, A_GMR_DIRECTION, A_FREE_MASK) = range(len(KERNELS))
 N_KERNELS = len(KERNELS)
+#: ``cache``: the filter's cached belief at zero offset — MAP position (3, m), mean (3, m), covariance
+#: (3 x 3 row-major, m²) and the coefficients (c0, c1, c2) of det(covariance + v I).
+CACHE_MAP, CACHE_MEAN, CACHE_COV, CACHE_C, N_CACHE = 0, 3, 6, 15, 18
+#: ``recording`` columns: time (s), velocity (3, m/s), angular velocity (3, rad/s), wrench (6), feature, true position (3, m).
+REC_TIME, REC_VELOCITY, REC_ANGULAR, REC_WRENCH, REC_FEATURE, REC_POSITION, N_REC = 0, 1, 4, 7, 13, 14, 17
 (_shift_blocked, _diffuse_blocked, _multiply_total, _scale_crop, _zero_outside, _compress_stats, _map_index, _advance,
  _gmr_direction, _free_mask) = (_native(kernel) for kernel in KERNELS)
 
@@ -177,20 +182,21 @@ def _normalise3(v, out):
 
 
 @_inner
-def _characteristic(cov, c):
-    """Belief._widened_determinant's coefficients (c0, c1, c2) of det(cov + v I), into ``c`` (3,)."""
-    a, b, cc = cov[0, 0], cov[0, 1], cov[0, 2]
-    d, e = cov[1, 1], cov[1, 2]
-    f = cov[2, 2]
-    c[0] = a * (d * f - e * e) - b * (b * f - cc * e) + cc * (b * e - cc * d)
-    c[1] = (a * d - b * b) + (a * f - cc * cc) + (d * f - e * e)
-    c[2] = a + d + f
+def _characteristic(cache):
+    """Belief._widened_determinant's coefficients (c0, c1, c2) of det(cov + v I) of the cached covariance."""
+    k = CACHE_COV
+    a, b, cc = cache[k], cache[k + 1], cache[k + 2]
+    d, e = cache[k + 4], cache[k + 5]
+    f = cache[k + 8]
+    cache[CACHE_C] = a * (d * f - e * e) - b * (b * f - cc * e) + cc * (b * e - cc * d)
+    cache[CACHE_C + 1] = (a * d - b * b) + (a * f - cc * cc) + (d * f - e * e)
+    cache[CACHE_C + 2] = a + d + f
 
 
 @_inner
-def _widened(c, v):
-    """det(cov + v I) from the coefficients ``c`` (as Belief._widened_determinant)."""
-    return ((v + c[2]) * v + c[1]) * v + c[0]
+def _widened(cache, v):
+    """det(cov + v I) of the cached covariance from its coefficients (as Belief._widened_determinant)."""
+    return ((v + cache[CACHE_C + 2]) * v + cache[CACHE_C + 1]) * v + cache[CACHE_C]
 
 
 @_inner
@@ -351,8 +357,7 @@ def _swapped(bbox, shape, ist, crop):
 
 
 @_inner
-def _shift(pdf0, pdf1, free, blocked, bbox, shape, axis, sign, pressed, cache_map, cache_mean, cache_cov, cache_c,
-           ist, cf, ci, addresses):
+def _shift(pdf0, pdf1, free, blocked, bbox, shape, axis, sign, pressed, cache, ist, cf, ci, addresses):
     """PointMassFilter._shift: the masses one cell along ``axis`` (``sign`` ±1); returns the blocked mass."""
     pdf, buf = _buffers(pdf0, pdf1, ist)
     di = sign if axis == 0 else 0
@@ -365,18 +370,18 @@ def _shift(pdf0, pdf1, free, blocked, bbox, shape, axis, sign, pressed, cache_ma
     if held == 0.0 and cached:  # moved rigidly: the cached belief moves with it (displaced())
         for a in range(3):
             move = sign * cf[C_RES] if a == axis else 0.0
-            cache_map[a] = cache_map[a] + move
-            cache_mean[a] = cache_mean[a] + move
-            for c in range(3):
-                cache_cov[a, c] = cache_cov[a, c] + 0.0
-        _characteristic(cache_cov, cache_c)
+            cache[CACHE_MAP + a] = cache[CACHE_MAP + a] + move
+            cache[CACHE_MEAN + a] = cache[CACHE_MEAN + a] + move
+        for a in range(9):
+            cache[CACHE_COV + a] = cache[CACHE_COV + a] + 0.0
+        _characteristic(cache)
         ist[I_CACHE_VALID] = 1
     return held
 
 
 @_inner
-def _predict(pdf0, pdf1, free, blocked, n_blocked, bbox, shape, offset, pressed, cache_map, cache_mean, cache_cov,
-             cache_c, velocity, dt, fs, ist, cf, ci, addresses):
+def _predict(pdf0, pdf1, free, blocked, n_blocked, bbox, shape, offset, pressed, cache, velocity, dt, fs, ist, cf, ci,
+             addresses):
     """PointMassFilter._predict_unchecked (with _carry and _diffuse) for the measured ``velocity`` (3,) m/s."""
     res = cf[C_RES]
     dx, dy, dz = velocity[0] * dt, velocity[1] * dt, velocity[2] * dt
@@ -393,8 +398,7 @@ def _predict(pdf0, pdf1, free, blocked, n_blocked, bbox, shape, offset, pressed,
                 side = 1 if sign > 0 else 0
                 while (offset[axis] >= 0.5) if sign > 0 else (offset[axis] < -0.5):
                     if pressed[axis, side] or _shift(pdf0, pdf1, free, blocked, bbox, shape, axis, sign, pressed,
-                                                     cache_map, cache_mean, cache_cov, cache_c, ist, cf, ci,
-                                                     addresses) > 0.5:
+                                                     cache, ist, cf, ci, addresses) > 0.5:
                         # Most of the mass is pressed against a surface: it stays at the surface.
                         pressed[axis, side] = True
                         offset[axis] = sign * cf[C_PRESSED_OFFSET]
@@ -432,7 +436,7 @@ def _normalise(pdf0, pdf1, bbox, offset, pressed, feature, grid_lower, solids_lo
 
 
 @_inner
-def _belief(pdf0, pdf1, bbox, offset, cache_map, cache_mean, cache_cov, cache_c, grid_lower, b, fs, ist, cf, addresses):
+def _belief(pdf0, pdf1, bbox, offset, cache, grid_lower, b, fs, ist, cf, addresses):
     """PointMassFilter._belief_floats (compress() when the masses changed) into ``fs[F_BX:F_VARIANCE+1]``,
     and the socket-frame belief ``b`` (4,) the policy sees; 0, or an ERROR detail."""
     res, res2 = cf[C_RES], cf[C_RES2]
@@ -444,21 +448,21 @@ def _belief(pdf0, pdf1, bbox, offset, cache_map, cache_mean, cache_cov, cache_c,
             return NO_MASS
         spread = res2 / 12.0 + 0.0
         for a in range(3):
-            cache_map[a] = grid_lower[a] + (float(index[a]) + 0.5) * res
-            cache_mean[a] = mean[a]
+            cache[CACHE_MAP + a] = grid_lower[a] + (float(index[a]) + 0.5) * res
+            cache[CACHE_MEAN + a] = mean[a]
             for c in range(3):
-                cache_cov[a, c] = cov[a, c] + (spread if a == c else spread * 0.0)
-        _characteristic(cache_cov, cache_c)
-        if not _widened(cache_c, 0.0) > 0.0:
+                cache[CACHE_COV + 3 * a + c] = cov[a, c] + (spread if a == c else spread * 0.0)
+        _characteristic(cache)
+        if not _widened(cache, 0.0) > 0.0:
             return NOT_POSITIVE_DEFINITE
         ist[I_CACHE_VALID] = 1
     ox, oy, oz = offset[0] * res, offset[1] * res, offset[2] * res
     variance = fs[F_PENDING] * res2
-    det = _widened(cache_c, variance)
+    det = _widened(cache, variance)
     if not det > 0.0:
         return NOT_POSITIVE_DEFINITE
     h = 0.5 * (cf[C_LOG_2PIE_3] + math.log(det))
-    x, y, z = cache_map[0] + ox, cache_map[1] + oy, cache_map[2] + oz
+    x, y, z = cache[CACHE_MAP] + ox, cache[CACHE_MAP + 1] + oy, cache[CACHE_MAP + 2] + oz
     fs[F_BX], fs[F_BY], fs[F_BZ], fs[F_BH] = x, y, z, h
     fs[F_OX], fs[F_OY], fs[F_OZ], fs[F_VARIANCE] = ox, oy, oz, variance
     b[0], b[1], b[2], b[3] = x - cf[C_SOCKET_X], y - cf[C_SOCKET_Y], z - cf[C_SOCKET_Z], h
@@ -502,7 +506,7 @@ def _direction(b, current, direction, mean_in, prec_chol_in, log_const, mean_out
 
 @_inner
 def _act_world(direction, current, b, state, out, command, noise, env_lower, env_upper, env_tips, work, holes,
-               env_params, path, first_contact, fs, ist, cf, ci, addresses):
+               env_params, path, fs, ist, cf, ci, addresses):
     """The rest of a step once the direction is known: the controller's command, the world's step and
     search_rollout's bookkeeping. 1 when the episode ended, 0 to go on, -1 for an ERROR."""
     for a in range(3):
@@ -531,7 +535,7 @@ def _act_world(direction, current, b, state, out, command, noise, env_lower, env
     fs[F_DISTANCE] += math.sqrt(dx * dx + dy * dy + dz * dz)
     fs[F_LX], fs[F_LY], fs[F_LZ] = x, y, z
     if ist[I_FIRST_CONTACT] == 0 and feature & _SURFACE:
-        first_contact[0], first_contact[1], first_contact[2] = x, y, z
+        fs[F_FCX], fs[F_FCY], fs[F_FCZ] = x, y, z
         ist[I_FIRST_CONTACT] = 1
     if ist[I_STEPS] % ci[K_PATH_STRIDE] == 0:
         n = ist[I_PATH]
@@ -544,27 +548,26 @@ def _act_world(direction, current, b, state, out, command, noise, env_lower, env
 
 
 @_inner
-def _record(state, out, ist, cf, rec_time, rec_velocity, rec_angular, rec_wrench, rec_feature, rec_position):
-    """Row ``ist[I_STEPS]`` of the recorded observation streams (search_rollout's ``params["record"]``)."""
-    n = ist[I_STEPS]
-    rec_time[n] = float(ist[I_ENV_STEPS]) * cf[C_ENV_DT]
+def _record(state, out, ist, cf, recording):
+    """Row ``ist[I_STEPS]`` of the recorded observations (search_rollout's ``params["record"]``)."""
+    row = recording[ist[I_STEPS]]
+    row[REC_TIME] = float(ist[I_ENV_STEPS]) * cf[C_ENV_DT]
     for a in range(3):
-        rec_velocity[n, a] = out[6 + a]
-        rec_angular[n, a] = out[9 + a]
-        rec_position[n, a] = state[a]
+        row[REC_VELOCITY + a] = out[6 + a]
+        row[REC_ANGULAR + a] = out[9 + a]
+        row[REC_POSITION + a] = state[a]
     for a in range(6):
-        rec_wrench[n, a] = out[a]
-    rec_feature[n] = float(ist[I_FEATURE])
+        row[REC_WRENCH + a] = out[a]
+    row[REC_FEATURE] = float(ist[I_FEATURE])
 
 
 @njit(cache=True)
 def fused_steps(pdf0, pdf1, free, blocked, n_blocked, tables, have, bbox, offset, pressed,
-                cache_map, cache_mean, cache_cov, cache_c, grid_lower, solids_lower, solids_upper, tips,
+                cache, grid_lower, solids_lower, solids_upper, tips,
                 state, out, command, noise, env_lower, env_upper, env_tips, work, holes, env_params,
                 mean_in, prec_chol_in, log_const, mean_out, gain, weights, means, alpha,
                 b, current, direction, normals, perturbation,
-                path, first_contact, rec_time, rec_velocity, rec_angular, rec_wrench, rec_feature, rec_position,
-                fs, ist, cf, ci, addresses):
+                path, recording, fs, ist, cf, ci, addresses):
     """Run rollout steps from ``ist[I_PHASE]`` until the episode ends or Python is needed; a status code.
 
     Parameters
@@ -579,9 +582,8 @@ def fused_steps(pdf0, pdf1, free, blocked, n_blocked, tables, have, bbox, offset
         The filter's active index box (updated in place).
     offset : (3,) float64, cells; pressed : (3, 2) bool
         The filter's sub-cell offset and pressed state (its own arrays, updated in place).
-    cache_map, cache_mean : (3,) m; cache_cov : (3, 3) m²; cache_c : (3,)
-        The filter's cached belief at zero offset and its characteristic coefficients
-        (valid when ``ist[I_CACHE_VALID]``).
+    cache : (N_CACHE,) float64
+        The filter's cached belief at zero offset (``CACHE_*``; valid when ``ist[I_CACHE_VALID]``).
     grid_lower : (3,) m
         The grid's lower corner.
     solids_lower, solids_upper : (B, 3) m; tips : (3, 3) m
@@ -600,10 +602,10 @@ def fused_steps(pdf0, pdf1, free, blocked, n_blocked, tables, have, bbox, offset
         The direction followed (the previous one) and the new one.
     normals : (N, 3) float64; perturbation : (3,) float64
         The noisy Greedy's pre-drawn standard normals (row ``ist[I_NORMAL]``) and its perturbation.
-    path : (P, 3) m; first_contact : (3,) m
-        The rollout's path (``ist[I_PATH]`` rows) and first surface contact (``ist[I_FIRST_CONTACT]``).
-    rec_time, rec_velocity, rec_angular, rec_wrench, rec_feature, rec_position : (S, ...) float64
-        Recorded observations (``ci[K_RECORD]``), one row per observation.
+    path : (P, 3) m
+        The rollout's path (``ist[I_PATH]`` rows; its first surface contact in ``fs[F_FCX:F_FCZ + 1]``).
+    recording : (S, N_REC) float64
+        Recorded observations (``ci[K_RECORD]``; columns ``REC_*``), one row per observation.
     fs, ist : (N_FS,) float64, (N_IST,) int64
         Scalar state (see the ``F_*`` and ``I_*`` indices).
     cf, ci : (N_CF,) float64, (N_CI,) int64
@@ -631,15 +633,15 @@ def fused_steps(pdf0, pdf1, free, blocked, n_blocked, tables, have, bbox, offset
             if not have[feature]:
                 return NEED_TABLE
             if ci[K_RECORD]:
-                _record(state, out, ist, cf, rec_time, rec_velocity, rec_angular, rec_wrench, rec_feature, rec_position)
+                _record(state, out, ist, cf, recording)
             time = float(ist[I_ENV_STEPS]) * cf[C_ENV_DT]
             if ist[I_HAS_TIME]:
                 dt = time - fs[F_LAST_TIME]
                 if not (dt > 0 and math.isfinite(dt)):
                     ist[I_DETAIL] = BAD_TIME
                     return ERROR
-                _predict(pdf0, pdf1, free, blocked, n_blocked, bbox, shape, offset, pressed, cache_map, cache_mean,
-                         cache_cov, cache_c, out[6:9], dt, fs, ist, cf, ci, addresses)
+                _predict(pdf0, pdf1, free, blocked, n_blocked, bbox, shape, offset, pressed, cache, out[6:9], dt, fs,
+                         ist, cf, ci, addresses)
             ist[I_HAS_TIME] = 1
             fs[F_LAST_TIME] = time
             # PointMassFilter._update_unchecked
@@ -665,8 +667,7 @@ def fused_steps(pdf0, pdf1, free, blocked, n_blocked, tables, have, bbox, offset
                        ist, cf, ci, addresses)
             phase = PHASE_BELIEF
         if phase == PHASE_BELIEF:
-            detail = _belief(pdf0, pdf1, bbox, offset, cache_map, cache_mean, cache_cov, cache_c, grid_lower, b, fs,
-                             ist, cf, addresses)
+            detail = _belief(pdf0, pdf1, bbox, offset, cache, grid_lower, b, fs, ist, cf, addresses)
             if detail:
                 ist[I_DETAIL] = detail
                 return ERROR
@@ -677,11 +678,11 @@ def fused_steps(pdf0, pdf1, free, blocked, n_blocked, tables, have, bbox, offset
                 return status
         # PHASE_COMMAND: the direction is known.
         outcome = _act_world(direction, current, b, state, out, command, noise, env_lower, env_upper, env_tips, work,
-                             holes, env_params, path, first_contact, fs, ist, cf, ci, addresses)
+                             holes, env_params, path, fs, ist, cf, ci, addresses)
         phase = ist[I_PHASE] = PHASE_STEP
         if outcome < 0:
             return ERROR
         if outcome > 0:
             if ci[K_RECORD]:
-                _record(state, out, ist, cf, rec_time, rec_velocity, rec_angular, rec_wrench, rec_feature, rec_position)
+                _record(state, out, ist, cf, recording)
             return DONE
