@@ -56,6 +56,36 @@ time over every run, summed; the runs are identical, so a chunk is the same work
 Most of the Spiral's extra cost is the filter's recoveries in its wall-pressing phase: the
 recovery's doubling blur widths reach the whole grid (a 385-tap Gaussian per axis), left as it is.
 
+Third round, from commit ca2d5a4 (``--search``'s default peer): :func:`~pbdpomdp.studies.search.search_rollout`
+runs the studies' configurations in one compiled loop (:mod:`pbdpomdp.studies._fast_rollout`: the
+agent's act, the world's step and the rollout's bookkeeping in numba, back to Python only for a noise
+block, a feature's first likelihood table, a filter recovery or a GMM policy's new mode), with no
+change in any float. ``--search`` measures search_rollout itself on :func:`study_conditions`' six
+conditions (exp1's three, exp2's two believed starts; a budget of ``--steps``), the fused loop against
+the Python one (``params["fast"] = False``, the reference) and against the peer's default loop, in us
+(CPU) per step. With ``--search --steps 8000 --repeat 1 --rounds 2 --policy
+/work/lead/demo1out/policy_gmm.npz`` at a load average of 0.4-0.9:
+
+    ============  ======  =====  ======  ========  ==============
+    policy        steps   fused  python  speed-up  ca2d5a4 (x)
+    ============  ======  =====  ======  ========  ==============
+    GMM           39222   18.7   57.6    x3.08     75.8 (x4.05)
+    Greedy        30495   41.2   77.7    x1.88     81.0 (x1.97)
+    Spiral        29851   50.9   92.5    x1.82     91.6 (x1.80)
+    noisy-greedy  33551   33.5   100.6   x3.00     102.4 (x3.06)
+    ============  ======  =====  ======  ========  ==============
+
+What remains is the filter's kernels: called from Python on the same rollouts (cProfile, load ~2)
+they take 30 us a step for GMM (compress_stats 7.8, gmr_direction 6.3, scale_crop 3.5, shift_blocked
+3.0, multiply_total 3.0, advance 2.8, diffuse 1.9) and 46-59 us for Greedy, Spiral and the noisy
+Greedy, whose active boxes are larger (compress_stats alone 17-21 us: a box of 25,000-55,000 cells,
+three passes, after about one step in eight). A sweep of 180 rollouts (three seeds; GMM, Q-EM, the
+K = 40 policy, Greedy, Spiral, recorded noisy Greedy; exp1, exp2, generalisation and random starts;
+8,000 steps, 1.03 M steps in all) gave the same results, float for float, at 30.8 against 77.3 us a
+step. The fused loop's first call compiles it, about 7 s on a quiet machine (cached afterwards, as the
+other kernels): ``study exp1 --quick`` with an empty numba cache took 56.4 s against 48.6 s for
+ca2d5a4 (27.4 s and 32.5 s with the cache), at a load average of about 1.
+
 Identity check: ``--record PREFIX`` writes every step's observation, command, belief and direction
 of 2,000-step rollouts (four seeds/conditions per policy, two of them in contact) plus the JSON
 result of :func:`~pbdpomdp.studies.search.search_rollout` to ``PREFIX_<policy>.npz``; the results of
@@ -68,7 +98,7 @@ round's reference is ``/work/briefs/C_before_*`` (commit 23bc3bc); the trajector
 in ``/work/lead/perf_before_{gmm,greedy,spiral}.npz``.
 
 Run: ``/work/venv/bin/python benchmarks/bench_rollout.py [--steps 4000] [--repeat 5]``
-``[--rounds 3] [--peer COMMIT] [--policy /work/lead/learn/gmm_small.npz] [--record PREFIX | --compare PREFIX]``.
+``[--rounds 3] [--peer COMMIT] [--policy /work/lead/learn/gmm_small.npz] [--search | --record PREFIX | --compare PREFIX]``.
 """
 from __future__ import annotations
 
@@ -92,6 +122,8 @@ from pbdpomdp.world import Box, World
 DEFAULT_POLICY = "/work/lead/demoq/policy_gmm.npz"
 #: The code the second round of this optimisation started from (the first started from 8e6aac3).
 PEER_COMMIT = "23bc3bc"
+#: The code the fused search_rollout loop (``--search``) started from.
+SEARCH_PEER = "ca2d5a4"
 #: (seed, start or None for a random one, socket (y, z), prior box) of the identity-check rollouts; the
 #: last two start 8 and 2 cm from the wall with a prior around the start, so they reach contact.
 CASES = ((0, (0.45, 0.15, 0.125), (0.0, 0.0), START_REGION), (1, None, (0.1, -0.05), START_REGION),
@@ -418,7 +450,56 @@ def measure(path: str | None, steps: int, repeat: int, replay: bool = True) -> d
     return out
 
 
-def measure_peer(commit: str, path: str | None, steps: int, repeat: int) -> dict[str, list[float]]:
+def search_speed(path: str | None, steps: int, repeat: int) -> dict[str, list[float]]:
+    """{policy: [fast, generic, steps]}: CPU us per step of :func:`~pbdpomdp.studies.search.search_rollout` on
+    every :func:`study_conditions` condition (a ``steps`` budget), through its fused loop (the default; a
+    commit without one runs its Python loop) and its Python loop (``params["fast"] = False``), the two
+    alternated, each rollout's best of ``repeat``; the noisy-greedy demonstrator recorded, as the studies do."""
+    from pbdpomdp.studies.search import RolloutSettings, search_rollout
+
+    pols = {**policies(path), "noisy-greedy": make_policy("noisy-greedy")}
+    conditions = study_conditions()
+
+    def run(name: str, policy, index: int, budget: int, fast: bool) -> tuple[float, int]:
+        params = {"policy": policy, "condition": conditions[index], "settings": RolloutSettings(max_steps=budget),
+                  "fast": fast, "record": name == "noisy-greedy"}
+        begin = time.thread_time()
+        result = search_rollout(params, np.random.default_rng(100 + index))
+        return time.thread_time() - begin, result["steps"]
+
+    for name, policy in pols.items():  # warm-up: compilation, each world's likelihood tables
+        for index in range(len(conditions)):
+            run(name, policy, index, 300, True)
+    out = {}
+    for name, policy in pols.items():
+        fast, generic, total = [math.inf] * len(conditions), [math.inf] * len(conditions), 0
+        for _ in range(repeat):
+            total = 0
+            for index in range(len(conditions)):
+                seconds, n = run(name, policy, index, steps, True)
+                fast[index] = min(fast[index], seconds)
+                seconds, n = run(name, policy, index, steps, False)
+                generic[index] = min(generic[index], seconds)
+                total += n
+        out[name] = [1e6 * sum(fast) / total, 1e6 * sum(generic) / total, total]
+    return out
+
+
+def print_search(ours: dict, peer: dict | None, args) -> None:
+    import pbdpomdp
+
+    print(f"search_rollout: CPU us per step, {len(study_conditions())} conditions, a {args.steps}-step budget, best of "
+          f"{args.repeat} x {args.rounds} rounds; current = {os.path.dirname(pbdpomdp.__file__)}, peer = commit "
+          f"{args.peer or '-'} (its default loop)")
+    print(f"{'policy':13s} {'steps':>6s} {'fused':>7s} {'python':>7s} {'speed-up':>8s}" + (" | peer   vs peer" if peer else ""))
+    for name, (fast, generic, total) in ours.items():
+        line = f"{name:13s} {total:6d} {fast:7.1f} {generic:7.1f} {'x%.2f' % (generic / fast):>8s}"
+        if peer is not None:
+            line += f" | {peer[name][0]:6.1f} x{peer[name][0] / fast:.2f}"
+        print(line)
+
+
+def measure_peer(commit: str, path: str | None, steps: int, repeat: int, search: bool = False) -> dict[str, list[float]]:
     """The same measurement in a subprocess running the package as of ``commit`` (git archive)."""
     root = subprocess.run(["git", "rev-parse", "--show-toplevel"], capture_output=True, text=True,
                           check=True, cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip()
@@ -427,7 +508,7 @@ def measure_peer(commit: str, path: str | None, steps: int, repeat: int) -> dict
         subprocess.run(["tar", "-x", "-C", tree], input=archive.stdout, check=True)
         env = {**os.environ, "PYTHONPATH": tree}
         out = subprocess.run([sys.executable, os.path.abspath(__file__), "--json", "--steps", str(steps),
-                              "--repeat", str(repeat), "--policy", path or ""],
+                              "--repeat", str(repeat), "--policy", path or ""] + (["--search"] if search else []),
                              capture_output=True, text=True, check=True, env=env, cwd=tree)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -437,11 +518,14 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=4000)
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--policy", default=DEFAULT_POLICY, help="saved GMMPolicy (.npz); synthetic if missing")
-    parser.add_argument("--peer", default=PEER_COMMIT, help="commit measured side by side ('' for none)")
+    parser.add_argument("--peer", default=None, help=f"commit measured side by side ('' for none; default {PEER_COMMIT}, "
+                                                     f"with --search {SEARCH_PEER})")
     parser.add_argument("--rounds", type=int, default=1, help="alternating rounds of current and peer")
     parser.add_argument("--json", action="store_true", help="print the figures as one JSON line only")
     parser.add_argument("--record", metavar="PREFIX", help="write identity-check trajectories")
     parser.add_argument("--compare", metavar="PREFIX", help="compare with trajectories written by --record")
+    parser.add_argument("--search", action="store_true",
+                        help="measure search_rollout (fused loop, Python loop, peer) instead of the agent's loop")
     args = parser.parse_args()
     if args.record:
         pols = policies(args.policy)
@@ -453,7 +537,21 @@ def main() -> None:
         traces_ok = compare(args.compare, pols, 2000)
         raise SystemExit(0 if compare_studies(args.compare, pols) and traces_ok else 1)
     if args.json:
-        print(json.dumps(measure(args.policy, args.steps, args.repeat)))
+        print(json.dumps((search_speed if args.search else measure)(args.policy, args.steps, args.repeat)))
+        return
+    if args.peer is None:
+        args.peer = SEARCH_PEER if args.search else PEER_COMMIT
+    if args.search:
+        load = os.getloadavg()[0]
+        ours = peer = None
+        for _ in range(args.rounds):
+            now = search_speed(args.policy, args.steps, args.repeat)
+            ours = now if ours is None else {k: [min(a, b) for a, b in zip(ours[k], now[k])] for k in now}
+            if args.peer:
+                now = measure_peer(args.peer, args.policy, args.steps, args.repeat, search=True)
+                peer = now if peer is None else {k: [min(a, b) for a, b in zip(peer[k], now[k])] for k in now}
+        print_search(ours, peer, args)
+        print(f"load average (1 min) {load:.2f} at the start, {os.getloadavg()[0]:.2f} at the end")
         return
     ours = peer = None
     for _ in range(args.rounds):  # alternate: the machine's load drifts

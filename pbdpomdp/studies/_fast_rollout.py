@@ -1,7 +1,7 @@
 """The fast path of :func:`pbdpomdp.studies.search.search_rollout`: its steps in one compiled loop.
 
-A step of the generic loop (``SearchAgent.act`` then ``SearchEnv.step``) costs about 90 us, of which
-the numba kernels are about 25 us and the rest is Python around them. :func:`run` takes the objects
+A step of the generic loop (``SearchAgent.act`` then ``SearchEnv.step``) costs 60-100 us, of which
+the numba kernels take 20-50 us and the rest is Python around them. :func:`run` takes the objects
 ``search_rollout`` built (world, point-mass filter, policy, controller, agent), after their resets,
 and runs the steps in :func:`pbdpomdp.studies._rollout_kernels.fused_steps` on their own arrays,
 coming back to Python only for what needs it — a new block of the world's noise, a feature's first

@@ -5,12 +5,12 @@ act (:meth:`~pbdpomdp.policy.control.SearchAgent.act`: the point-mass filter's p
 belief, the policy's direction, the §4.5 controller's command) and the kinematic world's step
 (:meth:`~pbdpomdp.envs.search.SearchEnv.step`), then the rollout's own bookkeeping (distance, path,
 first contact, recording) — in the same floating-point operations, in the same order, as that Python
-code: it calls the same numba kernels (:mod:`pbdpomdp.estimation._kernels`,
-:mod:`pbdpomdp.policy._kernels`, :mod:`pbdpomdp.envs._contact`, :mod:`pbdpomdp._world_kernels`) and
-writes the Python float arithmetic of the rest out again (IEEE + - * / sqrt; cos, sin and log are the
-C library's, as Python's ``math``; Python's ``min``/``max`` keep their choice on ties, see
-:func:`_pymin`). Its NumPy twin is that Python code itself: ``tests/studies/test_fast_rollout.py``
-compares the two, float for float.
+code: it runs the compiled code of the numba kernels that code calls (:mod:`pbdpomdp.estimation._kernels`,
+:mod:`pbdpomdp.policy._kernels`, :mod:`pbdpomdp.envs._contact`, :mod:`pbdpomdp._world_kernels`) at
+its address (:func:`_native`) and writes the Python float arithmetic of the rest out again (IEEE
++ - * / sqrt; cos, sin and log are the C library's, as Python's ``math``; Python's ``min``/``max``
+keep their choice on ties, see :func:`_pymin`). Its NumPy twin is that Python code itself:
+``tests/studies/test_fast_rollout.py`` compares the two, float for float.
 
 It returns to Python (a status code) for what needs Python, and is called again to resume:
 
@@ -80,6 +80,7 @@ N_CF = 29
 (K_POLICY, K_MODULATE, K_MODULATION, K_HOLD_CONTACT, K_CROP, K_MAX_STEPS, K_PATH_STRIDE, K_RECORD) = range(8)
 N_CI = 8
 
+
 def _native(dispatcher):
     """An intrinsic ``call(address, args)`` that calls ``dispatcher``'s compiled native function at
     ``address`` (:func:`native_address`) with the tuple ``args``, and returns its result.
@@ -136,7 +137,9 @@ def native_address(dispatcher, args: tuple) -> int:
 
 
 #: The helpers: compiled and cached like the kernel, but called only from numba (no CPython or C
-#: wrapper, which would cost compile time for nothing).
+#: wrapper, which would cost compile time for nothing). Split as they are, the module compiles in
+#: about 7 s on a quiet machine; inlined into one function it took several times longer (numba's
+#: passes grow faster than the code).
 _inner = njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 #: A few lines of arithmetic: inlined into their callers (numba IR) rather than compiled on their own.
 _tiny = njit(inline="always")
