@@ -63,19 +63,23 @@ block, a feature's first likelihood table, a filter recovery or a GMM policy's n
 change in any float. ``--search`` measures search_rollout itself on :func:`study_conditions`' six
 conditions (exp1's three, exp2's two believed starts; a budget of ``--steps``), the fused loop against
 the Python one (``params["fast"] = False``, the reference) and against the peer's default loop, in us
-(CPU) per step. With ``--search --steps 8000 --repeat 1 --rounds 2 --policy
-/work/lead/demo1out/policy_gmm.npz`` at a load average of 0.4-0.9:
+(CPU) per step, each rollout's best of ``--repeat`` (use 2 or more: the first run of a rollout also
+builds the likelihood tables of the features it meets first). With ``--search --steps 8000 --repeat 2
+--policy /work/lead/demo1out/policy_gmm.npz`` at a load average of 1.1:
 
     ============  ======  =====  ======  ========  ==============
     policy        steps   fused  python  speed-up  ca2d5a4 (x)
     ============  ======  =====  ======  ========  ==============
-    GMM           39222   18.7   57.6    x3.08     75.8 (x4.05)
-    Greedy        30495   41.2   77.7    x1.88     81.0 (x1.97)
-    Spiral        29851   50.9   92.5    x1.82     91.6 (x1.80)
-    noisy-greedy  33551   33.5   100.6   x3.00     102.4 (x3.06)
+    GMM           39222   19.0   57.6    x3.03     51.8 (x2.72)
+    Greedy        30495   39.1   75.6    x1.93     70.2 (x1.79)
+    Spiral        29851   49.3   88.8    x1.80     84.7 (x1.72)
+    noisy-greedy  33551   32.8   99.5    x3.04     97.9 (x2.99)
     ============  ======  =====  ======  ========  ==============
 
-What remains is the filter's kernels: called from Python on the same rollouts (cProfile, load ~2)
+(``--repeat 1 --rounds 2`` at a load of 0.4-0.9 gave 18.7, 41.2, 50.9 and 33.5 us fused.)
+
+What remains is the filter's kernels: called from Python on the same rollouts (cProfile, load ~2, the
+calls' dispatch included)
 they take 30 us a step for GMM (compress_stats 7.8, gmr_direction 6.3, scale_crop 3.5, shift_blocked
 3.0, multiply_total 3.0, advance 2.8, diffuse 1.9) and 46-59 us for Greedy, Spiral and the noisy
 Greedy, whose active boxes are larger (compress_stats alone 17-21 us: a box of 25,000-55,000 cells,

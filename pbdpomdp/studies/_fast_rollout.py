@@ -113,8 +113,7 @@ def _addresses(filt: PointMassFilter, env: SearchEnv, gmm: tuple | None) -> np.n
         gmm,  # GMMPolicy._direction_unchecked
         (np.zeros(3)[None, :], PLUG_TIPS, *filt.world._corners("solids")),  # World.is_free
     ]
-    return np.array([0 if args is None else R.native_address(kernel, args) for kernel, args in zip(R.KERNELS, examples)],
-                    dtype=np.int64)
+    return np.array([0 if args is None else R.native_address(i, args) for i, args in enumerate(examples)], dtype=np.int64)
 
 
 class _Rollout:

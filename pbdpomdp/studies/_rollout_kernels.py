@@ -81,9 +81,11 @@ N_CF = 29
 N_CI = 8
 
 
-def _native(dispatcher):
+def _native(dispatcher, restype):
     """An intrinsic ``call(address, args)`` that calls ``dispatcher``'s compiled native function at
-    ``address`` (:func:`native_address`) with the tuple ``args``, and returns its result.
+    ``address`` (:func:`native_address`) with the tuple ``args``, and returns its result (of numba type
+    ``restype``, which :func:`native_address` checks: a cached loop must not call a kernel whose
+    result has changed since it was compiled; numba's cache does not see a callee change).
 
     The fused loop calls the estimation, world and policy kernels this way rather than as numba
     functions: a numba call links the callee's code into the caller and optimises it again there, and
@@ -96,7 +98,9 @@ def _native(dispatcher):
         if not (isinstance(address, types.Integer) and isinstance(args, types.BaseTuple)):
             return None
         argtys = tuple(args)
-        restype = typingctx.resolve_function_type(types.Dispatcher(dispatcher), argtys, {}).return_type
+        resolved = typingctx.resolve_function_type(types.Dispatcher(dispatcher), argtys, {})
+        if resolved is None or resolved.return_type != restype:
+            raise TypeError(f"{dispatcher.__name__}{argtys} returns {resolved and resolved.return_type}, not {restype}")
 
         def codegen(context, builder, signature, llargs):
             conv = context.call_conv
@@ -112,9 +116,14 @@ def _native(dispatcher):
     return call
 
 
-#: The kernels the loop calls at their addresses (``addresses[A_*]``), in that order.
+_F64 = types.float64
+_INDEX = types.Array(types.int64, 1, "C")
+#: The kernels the loop calls at their addresses (``addresses[A_*]``), in that order, and their results.
 KERNELS = (K.shift_blocked, K.diffuse_blocked, K.multiply_total, K.scale_crop, K.zero_outside, K.compress_stats,
            K.map_index, C.advance, PK.gmr_direction, _wk.free_mask)
+RESULTS = (_F64, types.none, types.UniTuple(_F64, 2), types.Tuple((_INDEX, _F64)), types.none,
+           types.Tuple((_F64, types.Array(_F64, 1, "C"), types.Array(_F64, 2, "C"), _F64, _F64, _INDEX)), _INDEX,
+           types.UniTuple(types.int64, 4), types.int64, types.Array(types.boolean, 1, "C"))
 (A_SHIFT_BLOCKED, A_DIFFUSE_BLOCKED, A_MULTIPLY_TOTAL, A_SCALE_CROP, A_ZERO_OUTSIDE, A_COMPRESS_STATS, A_MAP_INDEX,
  A_ADVANCE, A_GMR_DIRECTION, A_FREE_MASK) = range(len(KERNELS))
 N_KERNELS = len(KERNELS)
@@ -124,15 +133,19 @@ CACHE_MAP, CACHE_MEAN, CACHE_COV, CACHE_C, N_CACHE = 0, 3, 6, 15, 18
 #: ``recording`` columns: time (s), velocity (3, m/s), angular velocity (3, rad/s), wrench (6), feature, true position (3, m).
 REC_TIME, REC_VELOCITY, REC_ANGULAR, REC_WRENCH, REC_FEATURE, REC_POSITION, N_REC = 0, 1, 4, 7, 13, 14, 17
 (_shift_blocked, _diffuse_blocked, _multiply_total, _scale_crop, _zero_outside, _compress_stats, _map_index, _advance,
- _gmr_direction, _free_mask) = (_native(kernel) for kernel in KERNELS)
+ _gmr_direction, _free_mask) = (_native(kernel, result) for kernel, result in zip(KERNELS, RESULTS))
 
 
-def native_address(dispatcher, args: tuple) -> int:
-    """Where ``dispatcher`` is compiled for the types of ``args`` (compiled, or loaded from its cache,
-    if it was not yet): the address of its native function, which its Python calls run."""
+def native_address(index: int, args: tuple) -> int:
+    """Where ``KERNELS[index]`` is compiled for the types of ``args`` (compiled, or loaded from its
+    cache, if it was not yet): the address of its native function, which its Python calls run."""
+    dispatcher = KERNELS[index]
     signature = tuple(numba.typeof(a) for a in args)
     dispatcher.compile(signature)
     result = dispatcher.overloads[signature]
+    if result.signature.return_type != RESULTS[index]:
+        raise RuntimeError(f"{dispatcher.__name__} now returns {result.signature.return_type}, not {RESULTS[index]}: "
+                           f"update pbdpomdp/studies/_rollout_kernels.py (its cached loop expects the old result)")
     return result.library.get_pointer_to_function(result.fndesc.llvm_func_name)
 
 

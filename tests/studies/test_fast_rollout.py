@@ -206,3 +206,18 @@ def test_an_observation_the_agent_rejects_raises_as_it_does():
         agent.act(step.observation | {"velocity": env._out[6:9].copy()})
     with pytest.raises(ValueError, match="finite"):
         _fast_rollout.run(env, agent, step, 10, None)
+
+
+def test_a_kernel_whose_result_changed_is_not_called(monkeypatch):
+    from numba import types
+
+    from pbdpomdp.studies import _rollout_kernels as R
+
+    env, agent = agent_for(make_policy("greedy"))
+    env.reset()
+    filt = agent.filter
+    args = (filt._pdf, filt.bbox_, 1e-9)
+    assert R.native_address(R.A_MAP_INDEX, args) > 0
+    monkeypatch.setattr(R, "RESULTS", (*R.RESULTS[:R.A_MAP_INDEX], types.float64, *R.RESULTS[R.A_MAP_INDEX + 1:]))
+    with pytest.raises(RuntimeError, match="map_index now returns"):
+        R.native_address(R.A_MAP_INDEX, args)
