@@ -102,7 +102,8 @@ round's reference is ``/work/briefs/C_before_*`` (commit 23bc3bc); the trajector
 in ``/work/lead/perf_before_{gmm,greedy,spiral}.npz``.
 
 Run: ``/work/venv/bin/python benchmarks/bench_rollout.py [--steps 4000] [--repeat 5]``
-``[--rounds 3] [--peer COMMIT] [--policy /work/lead/learn/gmm_small.npz] [--search | --record PREFIX | --compare PREFIX]``.
+``[--rounds 3] [--peer COMMIT] [--policy /work/lead/learn/gmm_small.npz]``
+``[--search | --record PREFIX | --compare PREFIX]``.
 """
 from __future__ import annotations
 
@@ -495,7 +496,8 @@ def print_search(ours: dict, peer: dict | None, args) -> None:
     print(f"search_rollout: CPU us per step, {len(study_conditions())} conditions, a {args.steps}-step budget, best of "
           f"{args.repeat} x {args.rounds} rounds; current = {os.path.dirname(pbdpomdp.__file__)}, peer = commit "
           f"{args.peer or '-'} (its default loop)")
-    print(f"{'policy':13s} {'steps':>6s} {'fused':>7s} {'python':>7s} {'speed-up':>8s}" + (" | peer   vs peer" if peer else ""))
+    print(f"{'policy':13s} {'steps':>6s} {'fused':>7s} {'python':>7s} {'speed-up':>8s}"
+          + (" | peer   vs peer" if peer else ""))
     for name, (fast, generic, total) in ours.items():
         line = f"{name:13s} {total:6d} {fast:7.1f} {generic:7.1f} {'x%.2f' % (generic / fast):>8s}"
         if peer is not None:
@@ -503,7 +505,8 @@ def print_search(ours: dict, peer: dict | None, args) -> None:
         print(line)
 
 
-def measure_peer(commit: str, path: str | None, steps: int, repeat: int, search: bool = False) -> dict[str, list[float]]:
+def measure_peer(commit: str, path: str | None, steps: int, repeat: int,
+                 search: bool = False) -> dict[str, list[float]]:
     """The same measurement in a subprocess running the package as of ``commit`` (git archive)."""
     root = subprocess.run(["git", "rev-parse", "--show-toplevel"], capture_output=True, text=True,
                           check=True, cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip()
@@ -522,8 +525,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=4000)
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--policy", default=DEFAULT_POLICY, help="saved GMMPolicy (.npz); synthetic if missing")
-    parser.add_argument("--peer", default=None, help=f"commit measured side by side ('' for none; default {PEER_COMMIT}, "
-                                                     f"with --search {SEARCH_PEER})")
+    parser.add_argument("--peer", default=None,
+                        help=f"commit measured side by side ('' for none; default {PEER_COMMIT}, with --search {SEARCH_PEER})")
     parser.add_argument("--rounds", type=int, default=1, help="alternating rounds of current and peer")
     parser.add_argument("--json", action="store_true", help="print the figures as one JSON line only")
     parser.add_argument("--record", metavar="PREFIX", help="write identity-check trajectories")

@@ -41,8 +41,9 @@ _SPIRAL_PHASES = ("approach", "centre", "spiral")  # SpiralPolicy.phase_ by R.AP
 _MODULATIONS = {"direction": R.MOD_DIRECTION, "tangential": R.MOD_TANGENTIAL, "edges": R.MOD_EDGES}
 #: The observation streams the kernel records: their columns (search_rollout's ``_RECORDED`` names).
 _STREAMS = {"time": R.REC_TIME, "velocity": slice(R.REC_VELOCITY, R.REC_VELOCITY + 3),
-            "angular_velocity": slice(R.REC_ANGULAR, R.REC_ANGULAR + 3), "wrench": slice(R.REC_WRENCH, R.REC_WRENCH + 6),
-            "feature": R.REC_FEATURE, "true_position": slice(R.REC_POSITION, R.REC_POSITION + 3)}
+            "angular_velocity": slice(R.REC_ANGULAR, R.REC_ANGULAR + 3),
+            "wrench": slice(R.REC_WRENCH, R.REC_WRENCH + 6), "feature": R.REC_FEATURE,
+            "true_position": slice(R.REC_POSITION, R.REC_POSITION + 3)}
 _EVIDENCE_NONE = -1  # no update ran in the kernel yet: the filter's log evidence stands
 _MESSAGES = {
     R.BAD_OBSERVATION: 'observation["velocity"] and observation["wrench"] must be finite vectors',
@@ -60,7 +61,8 @@ _TABLES: "weakref.WeakKeyDictionary[Any, tuple[np.ndarray, np.ndarray]]" = weakr
 
 def supports(env: Any, agent: Any) -> bool:
     """Whether :func:`run` can take this reset world and agent (else the generic loop runs)."""
-    filt, policy, controller = getattr(agent, "filter", None), getattr(agent, "policy", None), getattr(agent, "controller", None)
+    filt, policy = getattr(agent, "filter", None), getattr(agent, "policy", None)
+    controller = getattr(agent, "controller", None)
     if not (type(env) is SearchEnv and type(agent) is SearchAgent and type(filt) is PointMassFilter
             and type(controller) is SearchController and type(policy) in _KINDS):
         return False
@@ -113,7 +115,8 @@ def _addresses(filt: PointMassFilter, env: SearchEnv, gmm: tuple | None) -> np.n
         gmm,  # GMMPolicy._direction_unchecked
         (np.zeros(3)[None, :], PLUG_TIPS, *filt.world._corners("solids")),  # World.is_free
     ]
-    return np.array([0 if args is None else R.native_address(i, args) for i, args in enumerate(examples)], dtype=np.int64)
+    return np.array([0 if args is None else R.native_address(i, args) for i, args in enumerate(examples)],
+                    dtype=np.int64)
 
 
 class _Rollout:
@@ -121,7 +124,8 @@ class _Rollout:
 
     def __init__(self, env: SearchEnv, agent: SearchAgent, first: Any, path_stride: int, record: bool) -> None:
         self.env, self.agent = env, agent
-        self.filt, self.policy, self.controller = filt, policy, controller = agent.filter, agent.policy, agent.controller
+        filt, policy, controller = agent.filter, agent.policy, agent.controller
+        self.filt, self.policy, self.controller = filt, policy, controller
         grid, cfg, ctrl = filt.grid, env.config, controller.config
         self.kind = kind = _KINDS[type(policy)]
         self.tables, self.have = _tables(filt.cells_)
@@ -170,8 +174,9 @@ class _Rollout:
                 (R.C_ACTIVE_THRESHOLD, filt.active_threshold), (R.C_MAP_RTOL, MAP_RTOL), (R.C_LOG_2PIE_3, _LOG_2PIE_3),
                 (R.C_PRESSED_OFFSET, _PRESSED_OFFSET), (R.C_SOCKET_X, sx), (R.C_SOCKET_Y, sy), (R.C_SOCKET_Z, sz),
                 (R.C_FORCE_SCALE, ctrl.force_scale), (R.C_FORCE_TARGET, ctrl.force_target),
-                (R.C_FORCE_GAIN, ctrl.force_gain), (R.C_FORCE_LIMIT, ctrl.force_limit), (R.C_SPEED_GAIN, ctrl.speed_gain),
-                (R.C_MIN_SPEED, ctrl.min_speed), (R.C_MAX_SPEED, ctrl.max_speed), (R.C_ENV_DT, cfg.dt), (R.C_MAX_PASS_VARIANCE, _MAX_PASS_VARIANCE)):
+                (R.C_FORCE_GAIN, ctrl.force_gain), (R.C_FORCE_LIMIT, ctrl.force_limit),
+                (R.C_SPEED_GAIN, ctrl.speed_gain), (R.C_MIN_SPEED, ctrl.min_speed), (R.C_MAX_SPEED, ctrl.max_speed),
+                (R.C_ENV_DT, cfg.dt), (R.C_MAX_PASS_VARIANCE, _MAX_PASS_VARIANCE)):
             cf[index] = value
         if kind == R.GMM:
             cf[R.C_MODE_THRESHOLD] = policy.mode_threshold
@@ -183,7 +188,8 @@ class _Rollout:
         ci = np.zeros(R.N_CI, dtype=np.int64)
         for index, value in (
                 (R.K_POLICY, kind), (R.K_MODULATE, ctrl.modulate), (R.K_MODULATION, _MODULATIONS[ctrl.modulation]),
-                (R.K_HOLD_CONTACT, ctrl.hold_contact), (R.K_CROP, filt.active_threshold > 0), (R.K_MAX_STEPS, cfg.max_steps), (R.K_PATH_STRIDE, path_stride),
+                (R.K_HOLD_CONTACT, ctrl.hold_contact), (R.K_CROP, filt.active_threshold > 0),
+                (R.K_MAX_STEPS, cfg.max_steps), (R.K_PATH_STRIDE, path_stride),
                 (R.K_RECORD, record)):
             ci[index] = int(value)
         self.cf, self.ci = cf, ci
@@ -232,7 +238,8 @@ class _Rollout:
         filt._cached = None
         if ist[R.I_CACHE_VALID]:
             cache = self.cache
-            cached = Belief._trusted(cache[R.CACHE_MAP:R.CACHE_MAP + 3].copy(), 0.0, cache[R.CACHE_MEAN:R.CACHE_MEAN + 3].copy(),
+            cached = Belief._trusted(cache[R.CACHE_MAP:R.CACHE_MAP + 3].copy(), 0.0,
+                                     cache[R.CACHE_MEAN:R.CACHE_MEAN + 3].copy(),
                                      cache[R.CACHE_COV:R.CACHE_COV + 9].reshape(3, 3).copy())
             object.__setattr__(cached, "entropy", _widened_entropy(cached, 0.0))
             filt._cached = cached
@@ -250,7 +257,8 @@ class _Rollout:
         agent, fs, ist = self.agent, self.fs, self.ist
         agent._current = agent.direction_ = self.current.copy()
         agent.socket_belief_ = self.b.copy()
-        agent._belief_parts = (self.filt, (self.filt._cached, *(float(fs[i]) for i in (R.F_OX, R.F_OY, R.F_OZ, R.F_VARIANCE))))
+        parts = (self.filt._cached, *(float(fs[i]) for i in (R.F_OX, R.F_OY, R.F_OZ, R.F_VARIANCE)))
+        agent._belief_parts = (self.filt, parts)  # as SearchAgent.act leaves them
         agent._belief = None
         if ist[R.I_ENDED]:
             self.env._needs_reset = True

@@ -130,7 +130,8 @@ N_KERNELS = len(KERNELS)
 #: ``cache``: the filter's cached belief at zero offset — MAP position (3, m), mean (3, m), covariance
 #: (3 x 3 row-major, m²) and the coefficients (c0, c1, c2) of det(covariance + v I).
 CACHE_MAP, CACHE_MEAN, CACHE_COV, CACHE_C, N_CACHE = 0, 3, 6, 15, 18
-#: ``recording`` columns: time (s), velocity (3, m/s), angular velocity (3, rad/s), wrench (6), feature, true position (3, m).
+#: ``recording`` columns: time (s), velocity (3, m/s), angular velocity (3, rad/s), wrench (6, N and N m),
+#: feature, true position (3, m).
 REC_TIME, REC_VELOCITY, REC_ANGULAR, REC_WRENCH, REC_FEATURE, REC_POSITION, N_REC = 0, 1, 4, 7, 13, 14, 17
 (_shift_blocked, _diffuse_blocked, _multiply_total, _scale_crop, _zero_outside, _compress_stats, _map_index, _advance,
  _gmr_direction, _free_mask) = (_native(kernel, result) for kernel, result in zip(KERNELS, RESULTS))
@@ -154,8 +155,6 @@ def native_address(index: int, args: tuple) -> int:
 #: about 7 s on a quiet machine; inlined into one function it took several times longer (numba's
 #: passes grow faster than the code).
 _inner = njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-#: A few lines of arithmetic: inlined into their callers (numba IR) rather than compiled on their own.
-_tiny = njit(inline="always")
 
 _SURFACE = 1
 _EDGES = 2 | 4 | 8 | 16
@@ -341,6 +340,7 @@ def _anchor(pdf, bbox, feature, grid_lower, res, lower, upper, tips, pressed_off
 
 @_inner
 def _set_bbox(bbox, new):
+    """``bbox[:] = new`` (6,) int64."""
     for a in range(6):
         bbox[a] = new[a]
 
@@ -380,7 +380,8 @@ def _shift(pdf0, pdf1, free, blocked, bbox, shape, axis, sign, pressed, cache, i
     dj = sign if axis == 1 else 0
     dk = sign if axis == 2 else 0
     cached = ist[I_CACHE_VALID] != 0
-    held = _shift_blocked(addresses[A_SHIFT_BLOCKED], (pdf, buf, free, blocked[axis, 1 if sign > 0 else 0], di, dj, dk, bbox))
+    held = _shift_blocked(addresses[A_SHIFT_BLOCKED],
+                          (pdf, buf, free, blocked[axis, 1 if sign > 0 else 0], di, dj, dk, bbox))
     _changed(ist, pressed)
     _swapped(bbox, shape, ist, ci[K_CROP] != 0)
     if held == 0.0 and cached:  # moved rigidly: the cached belief moves with it (displaced())
@@ -492,8 +493,9 @@ def _direction(b, current, direction, mean_in, prec_chol_in, log_const, mean_out
     in ``ist[I_DETAIL]``: Python continues) or ERROR."""
     kind = ci[K_POLICY]
     if kind == GMM:
-        status = _gmr_direction(addresses[A_GMR_DIRECTION], (b, current, cf[C_MODE_THRESHOLD], mean_in, prec_chol_in,
-                                                             log_const, mean_out, gain, weights, means, alpha, direction))
+        status = _gmr_direction(addresses[A_GMR_DIRECTION], (b, current, cf[C_MODE_THRESHOLD], mean_in,
+                                                             prec_chol_in, log_const, mean_out, gain, weights, means,
+                                                             alpha, direction))
         if status != PK.DIRECTION_DONE:
             ist[I_DETAIL] = status
             return DIRECTION
@@ -535,8 +537,8 @@ def _act_world(direction, current, b, state, out, command, noise, env_lower, env
                        ist[I_TOUCHED] != 0, cf, ci, command)
     ist[I_TOUCHED] = 1 if touched else 0
     # SearchEnv.step
-    feature, _, socket, connected = _advance(addresses[A_ADVANCE], (state, command, env_lower, env_upper, env_tips, work,
-                                                                    holes, env_params, noise[ist[I_ROW]], out))
+    feature, _, socket, connected = _advance(addresses[A_ADVANCE], (state, command, env_lower, env_upper, env_tips,
+                                                                    work, holes, env_params, noise[ist[I_ROW]], out))
     if feature < 0:
         ist[I_DETAIL] = BAD_ACTION
         return -1

@@ -71,7 +71,8 @@ def state(env, agent) -> dict:
     filt, policy = agent.filter, agent.policy
     cached = filt._cached
     out = {
-        "pdf": filt._pdf.copy(), "buffer": filt._buffer.copy(), "bbox": filt.bbox_.copy(), "offset": filt._offset.copy(),
+        "pdf": filt._pdf.copy(), "buffer": filt._buffer.copy(), "bbox": filt.bbox_.copy(),
+        "offset": filt._offset.copy(),
         "pressed": filt._pressed.copy(), "pending": filt._pending, "travel": filt._travel,
         "last_feature": filt._last_feature, "dropped": filt.dropped_mass_, "last_dropped": filt.last_dropped_,
         "log_evidence": filt.log_evidence_, "recoveries": filt.recoveries_,
@@ -183,10 +184,11 @@ def test_what_it_does_not_take_goes_the_python_way(captured, monkeypatch):
     assert not _fast_rollout.supports(env, agent)  # a world not reset
     env.reset()
     assert _fast_rollout.supports(env, agent)
+    comply = SearchController(ControllerConfig(over_limit="comply"))
     for env, agent in (agent_for(make_policy("random")), agent_for(StubbornGreedy()),
                        agent_for(make_policy("greedy"), PointMassFilter(world, search_grid(), entropy="exact")),
                        agent_for(make_policy("greedy"), PointMassFilter(world, search_grid(), motion=NoisyMotion())),
-                       agent_for(make_policy("greedy"), controller=SearchController(ControllerConfig(over_limit="comply")))):
+                       agent_for(make_policy("greedy"), controller=comply)):
         env.reset()
         assert not _fast_rollout.supports(env, agent)
     calls = []
