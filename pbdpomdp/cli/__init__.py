@@ -11,6 +11,7 @@ import argparse
 import importlib
 import logging
 import sys
+import warnings
 from collections.abc import Sequence
 
 from pbdpomdp import __version__
@@ -41,6 +42,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         level=logging.DEBUG if args.verbose else logging.WARNING,
         format="%(levelname)s %(name)s: %(message)s",
     )
+    if not args.verbose:
+        # loky replaces a worker whose memory grew by 300 MB since its first task and says so with this
+        # warning; ours grow by the point-mass filter's likelihood-table caches (up to 64 tables of
+        # 2.3 MB per grid), not a leak, and the replacement loses no work (the worker exits between
+        # tasks). Shown with --verbose.
+        warnings.filterwarnings("ignore", message="A worker stopped while some jobs were given to the executor",
+                                category=UserWarning)
     if getattr(args, "func", None) is None:
         parser.print_help()
         return 0 if args.command is None else 2
