@@ -66,6 +66,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _peer import tree_of  # benchmarks/_peer.py, beside this script
+
 #: The code this optimisation started from.
 PEER_COMMIT = "ca2d5a4"
 JOBS = (1, 2)
@@ -125,16 +127,6 @@ def measure(demos_path: str, work: str, fmt: str, storage: str) -> dict:
     return out
 
 
-def _tree_of(commit: str | None, into: str) -> str:
-    """The package as of ``commit`` extracted into ``into`` (None: the working tree's root)."""
-    root = subprocess.run(["git", "rev-parse", "--show-toplevel"], capture_output=True, text=True, check=True,
-                          cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip()
-    if commit is None:
-        return root
-    archive = subprocess.run(["git", "archive", commit, "pbdpomdp"], capture_output=True, check=True, cwd=root)
-    os.makedirs(into, exist_ok=True)
-    subprocess.run(["tar", "-x", "-C", into], input=archive.stdout, check=True)
-    return into
 
 
 def _round_in(tree: str, demos_path: str, work: str, fmt: str, storage: str) -> dict:
@@ -168,9 +160,9 @@ def compare(args: argparse.Namespace) -> None:
     loads = [os.getloadavg()[0]]
     with tempfile.TemporaryDirectory(prefix="pbdpomdp_bags_") as tmp:
         demos_path, count, samples = _demonstrations(args, tmp)
-        trees = {"current": _tree_of(None, tmp)}
+        trees = {"current": tree_of(None, tmp)}
         if args.peer:
-            trees["peer"] = _tree_of(args.peer, os.path.join(tmp, "peer"))
+            trees["peer"] = tree_of(args.peer, os.path.join(tmp, "peer"))
         rounds: dict[str, list[dict]] = {side: [] for side in trees}
         for r in range(args.rounds):
             for side in (list(trees) if r % 2 == 0 else list(trees)[::-1]):

@@ -64,6 +64,8 @@ import numpy as np  # noqa: E402
 
 from pbdpomdp.envs.kuka import make_env  # noqa: E402
 
+from _peer import tree_of  # noqa: E402  (benchmarks/_peer.py, beside this script)
+
 
 def _pin_to_one_core() -> str:
     try:
@@ -164,15 +166,6 @@ def measure_round(seconds: float) -> dict:
     return out
 
 
-def _tree_of(commit: str | None, into: str) -> str:
-    """The package as of ``commit`` extracted into ``into`` (None: the current working tree's root)."""
-    root = subprocess.run(["git", "rev-parse", "--show-toplevel"], capture_output=True, text=True, check=True,
-                          cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip()
-    if commit is None:
-        return root
-    archive = subprocess.run(["git", "archive", commit, "pbdpomdp"], capture_output=True, check=True, cwd=root)
-    subprocess.run(["tar", "-x", "-C", into], input=archive.stdout, check=True)
-    return into
 
 
 def _round_in(tree: str, seconds: float) -> dict:
@@ -185,7 +178,7 @@ def _round_in(tree: str, seconds: float) -> dict:
 def compare_with_peer(commit: str, seconds: float, repeat: int) -> None:
     """Current tree vs ``commit``, alternating subprocess rounds; best of ``repeat`` printed."""
     with tempfile.TemporaryDirectory(prefix="pbdpomdp_peer_") as tmp:
-        trees = {"current": _tree_of(None, tmp), "peer": _tree_of(commit, tmp)}
+        trees = {"current": tree_of(None, tmp), "peer": tree_of(commit, tmp)}
         best: dict[str, dict] = {"current": {}, "peer": {}}
         for r in range(repeat):
             for side in (("current", "peer") if r % 2 == 0 else ("peer", "current")):
