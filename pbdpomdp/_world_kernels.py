@@ -65,3 +65,10 @@ def free_mask(points, tips, lower, upper):
                         and lower[b, 2] < z < upper[b, 2]):
                     out[p] = False
     return out
+
+
+def free_mask_numpy(points, tips, lower, upper):
+    """NumPy twin of :func:`free_mask`."""
+    at = points[:, None, None, :] + tips[None, :, None, :]  # (N, T, 1, 3)
+    inside = np.all((lower[None, None] < at) & (at < upper[None, None]), axis=-1)  # (N, T, B)
+    return ~inside.any(axis=(1, 2))

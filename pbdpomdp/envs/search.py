@@ -35,6 +35,7 @@ import dm_env
 import numpy as np
 from dm_env import specs
 
+from pbdpomdp.kernel_rule import overrides
 from pbdpomdp.envs import _contact as C
 from pbdpomdp.world import HOLE_RADIUS, PLUG_TIPS, SOCKET_KINDS, Box, World
 
@@ -360,6 +361,16 @@ class SearchEnv(dm_env.Environment):
         limit = self.config.max_speed
         return specs.BoundedArray((3,), np.float64, -limit, limit, "velocity")
 
+    def kernel(self) -> tuple | None:
+        """The arguments (state, lower, upper, tips, work, holes, params, noise, out) of the world's step
+        kernel :func:`pbdpomdp.envs._contact.advance` during an episode, for compiled rollout loops; None
+        before a reset or for a subclass that redefines :meth:`step` (docs/architecture.md, "The kernel
+        rule")."""
+        if self._needs_reset or overrides(self, SearchEnv, "step", "_next_noise"):
+            return None
+        return (self._state, self._lower, self._upper, self._tips, self._work, self._holes, self._params,
+                self._noise, self._out)
+
     # -- inspection ---------------------------------------------------------------------------
     @property
     def steps(self) -> int:
@@ -379,8 +390,8 @@ class SearchEnv(dm_env.Environment):
         return row
 
     def _refill_noise(self) -> None:
-        """Draw the next block of standard normals once the current one is used up (also the hook of the
-        studies' fused rollout loop, :mod:`pbdpomdp.studies._fast_rollout`, which reads rows itself)."""
+        """Draw the next block of standard normals once the current one is used up (also the hook of
+        compiled rollout loops, which read the rows themselves)."""
         if self._row >= len(self._noise):
             self._noise = self._rng.standard_normal((_NOISE_BLOCK, C.N_NOISE))
             self._row = 0

@@ -157,6 +157,26 @@ class GridLikelihood:
         self._cache[key] = table  # most recently used last
         return table
 
+    def feature_tables(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every feature's cell likelihood stacked, (32, nx, ny, nz) read-only, and which are filled
+        (32,) bool: the step kernels' view (:mod:`pbdpomdp.estimation._pmf_step`). Filled on first use
+        of a feature by :meth:`fill_feature_table` (the pages of a table never filled are never touched)."""
+        stack = self.__dict__.get("_stack")
+        if stack is None:
+            tables = np.empty((32, *self.grid.shape))
+            tables.setflags(write=False)
+            stack = self._stack = (tables, np.zeros(32, dtype=bool))
+        return stack
+
+    def fill_feature_table(self, feature: int) -> None:
+        """Put :meth:`for_feature` (no shift) of ``feature`` into :meth:`feature_tables`, once."""
+        tables, have = self.feature_tables()
+        if not have[feature]:
+            tables.setflags(write=True)
+            tables[feature] = self.for_feature(feature)
+            tables.setflags(write=False)
+            have[feature] = True
+
     def explained(self, feature: int) -> np.ndarray:
         """Fraction (nx, ny, nz) of each cell's sub-samples (where the plug fits) whose feature is exactly ``feature``."""
         feature = check_feature(feature)

@@ -40,10 +40,15 @@ import numpy as np
 from scipy import ndimage
 
 from pbdpomdp.estimation import _kernels as K
+from pbdpomdp.estimation import _pmf_step as S
 from pbdpomdp.estimation.base import Belief, Grid, check_dt, check_filter_options, check_feature, check_velocity
-from pbdpomdp.estimation.compress import _widened_entropy, compress, displaced, full_bbox, hpd_mass
+from pbdpomdp.estimation.compress import MAP_RTOL, full_bbox, hpd_mass
 from pbdpomdp.estimation.models import ContactLikelihood, MotionModel
+from pbdpomdp.kernel_rule import overrides
+from pbdpomdp.world import PLUG_TIPS
 from pbdpomdp.world import Box, World
+
+_TIPS = np.ascontiguousarray(PLUG_TIPS, dtype=np.float64)
 
 __all__ = ["PointMassFilter", "ACTIVE_THRESHOLD"]
 
@@ -51,12 +56,7 @@ log = logging.getLogger(__name__)
 
 #: Default τ of the active-region variant ("pmf-active").
 ACTIVE_THRESHOLD = 1e-13
-_MAX_PASS_VARIANCE = 0.25  # cells² per diffusion pass (a = 1/8), inside the positivity bound a ≤ 1/6
-_STEPS = ((1, 0, 0), (0, 1, 0), (0, 0, 1))
 _RECOVERY_TARGET = 0.01  # prior mass that must explain a measurement after a recovery's spreading
-_PRESSED_OFFSET = 0.5 - 1e-9  # |offset| of mass pressed against a surface at its cell's boundary
-# Contact bits -> (axis, side of the obstacle): the plug is pressed against a face on that side.
-_CONTACT_SIDES = ((1, 0, -1), (2, 1, +1), (4, 1, -1), (8, 2, +1), (16, 2, -1))
 
 
 def _blur(pdf: np.ndarray, bbox: np.ndarray, sigma: float, out: np.ndarray) -> None:
@@ -136,9 +136,8 @@ class PointMassFilter:
         self.noise_batch = float(noise_batch)
         self.recover_threshold = float(recover_threshold)
         self.recovery_std = float(recovery_std)
-        self._pdf: np.ndarray | None = None
+        self._pdfs: np.ndarray | None = None
         self._pressed = np.zeros((3, 2), dtype=bool)
-        self._cached = None  # belief of the masses at zero offset, until they change
 
     # -- protocol -----------------------------------------------------------------------------
     def reset(self, prior: Box | np.ndarray, rng: np.random.Generator | None = None) -> None:
@@ -165,129 +164,145 @@ class PointMassFilter:
             if pdf.sum() <= 0:
                 raise ValueError("prior pdf has no mass on free cells")
         self.cells_ = cells
-        self._pdf = np.ascontiguousarray(pdf / pdf.sum())
-        self._buffer = np.zeros_like(self._pdf)
+        # The state the step kernels (pbdpomdp.estimation._pmf_step) work on, in place.
+        self._pdfs = np.zeros((2, *self.grid.shape))
+        self._pdfs[0] = pdf / pdf.sum()
+        self.bbox_ = full_bbox(self.grid)
         self._offset = np.zeros(3)  # cells
         self._pressed = np.zeros((3, 2), dtype=bool)  # [axis, side −/+]: mass held by a surface
-        self._pending = 0.0  # cells², per axis
-        self.bbox_ = full_bbox(self.grid)
-        self.dropped_mass_ = 0.0
-        self._normalise(1.0)
+        self._scal = np.zeros(S.N_SCAL)
+        self._flags = np.zeros(S.N_FLAGS, dtype=np.int64)
+        self._cache = np.zeros(S.N_CACHE)
+        self._scal[S.TRAVEL] = np.inf  # distance since the last applied measurement: the first one applies
+        self._flags[S.LAST_FEATURE] = -1
+        self._scal[S.TOTAL] = 1.0
+        S.normalise(self._state(), self._model(), self.kernel_params(), 0)
         self.recoveries_ = 0
         self.ignored_ = 0  # readings no cell of the grid can explain
         self._ignored_warned = False
-        self.log_evidence_ = 0.0
-        self._travel = np.inf  # distance since the last applied measurement: the first one applies
-        self._last_feature = -1
+        self._scal[S.LOG_EVIDENCE] = 0.0
 
     def predict(self, velocity: np.ndarray, dt: float) -> None:
         """Motion update with measured velocity (3,) m/s over ``dt`` s."""
         velocity = check_velocity(velocity)
         dt = check_dt(dt)
         self._require_reset()
-        self._predict_unchecked(velocity, dt)
-
-    def _predict_unchecked(self, velocity: np.ndarray, dt: float) -> None:
-        """:meth:`predict` for a validated finite float (3,) ``velocity`` and ``dt`` >= 0 after a reset.
-
-        The per-step path of :class:`~pbdpomdp.policy.control.SearchAgent`: 3-vector arithmetic in
-        floats; the whole-cell shifts and the noise passes run only when they are due.
-        """
-        vx, vy, vz = velocity.tolist()
-        dx, dy, dz = vx * dt, vy * dt, vz * dt
-        res = self.grid.resolution
-        offset = self._offset
-        ox, oy, oz = offset.tolist()
-        ox += dx / res
-        oy += dy / res
-        oz += dz / res
-        offset[0], offset[1], offset[2] = ox, oy, oz
-        step = math.sqrt(dx * dx + dy * dy + dz * dz)
-        self._travel += step
+        displacement = velocity * dt
+        dx, dy, dz = displacement.tolist()
         motion = self.motion
         if type(motion) is MotionModel:
-            variance = motion.noise_per_metre * step
+            variance = motion.noise_per_metre * math.sqrt(dx * dx + dy * dy + dz * dz)
         else:
-            variance = motion.variance(np.array([dx, dy, dz]))
-        self._pending += variance / res**2
-        if not (-0.5 <= ox < 0.5 and -0.5 <= oy < 0.5 and -0.5 <= oz < 0.5):
-            self._carry()
-        if self._pending > 0 and self._pending >= self.noise_batch:
-            self._diffuse(self._pending)
-            self._pending = 0.0
-
-    def _carry(self) -> None:
-        """Move the masses by whole cells while the sub-cell offset is outside [−½, ½) on an axis."""
-        for axis in range(3):
-            for sign in (+1, -1):
-                while (self._offset[axis] >= 0.5) if sign > 0 else (self._offset[axis] < -0.5):
-                    if self._pressed[axis, (sign + 1) // 2] or self._shift(axis, sign) > 0.5:
-                        # Most of the mass is pressed against a surface and did not move: it stays at
-                        # the surface (the cell's boundary), rather than a cell beyond it.
-                        self._pressed[axis, (sign + 1) // 2] = True
-                        self._offset[axis] = sign * _PRESSED_OFFSET
-                        break
-                    self._offset[axis] -= sign
+            variance = float(motion.variance(displacement))
+        S.predict(self._state(), self._model(), self.kernel_params(), dx, dy, dz, variance)
 
     def update(self, feature: int) -> float:
         """Measurement update with feature code ``feature``; returns log p(ỹ_t | ỹ_{0:t−1}, ẋ_{0:t})."""
         feature = check_feature(feature)
         self._require_reset()
-        return self._update_unchecked(feature)
-
-    def _update_unchecked(self, feature: int) -> float:
-        """:meth:`update` for a validated int code 0..31 after a reset (SearchAgent's per-step path)."""
-        if feature == self._last_feature and self._travel < self.measurement_length:
-            # The same reading from (almost) the same place is the same information: skip it.
-            self.log_evidence_ = 0.0
-            return 0.0
-        changed = feature != self._last_feature
-        self._last_feature = feature
-        self._travel = 0.0
-        likelihood = self.cells_.for_feature(feature)
-        explain_level = self.likelihood.miss * (1 + 1e-9)
-        total, explained = K.multiply_total(self._pdf, likelihood, explain_level, self.bbox_)
-        if explained < self.recover_threshold:
-            total = self._recover(feature, likelihood, explain_level)
-            log_evidence = float(np.log(max(explained, self.likelihood.miss**5)))
-        else:
-            log_evidence = float(np.log(total))
-        self._normalise(total)
-        if changed and feature:
-            self._anchor(feature)
-        self.log_evidence_ = log_evidence
-        return log_evidence
+        state, model, params = self._state(), self._model(), self.kernel_params()
+        status = S.update(state, model, params, feature)
+        if status == S.NEED_TABLE:
+            self._fill_table(feature)
+            status = S.update(state, model, params, feature)
+        if status == S.UNEXPLAINED:
+            self.recover(feature)
+        return self.log_evidence_
 
     def belief(self) -> Belief:
         """Compressed belief [x̂^MAP, H] with mean and covariance (a frozen snapshot)."""
         self._require_reset()
-        res = self.grid.resolution
-        if self._cached is None:  # the masses changed since the last belief
-            self._cached = compress(self._pdf, self.grid, bbox=self.bbox_, entropy=self.entropy)
-        return displaced(self._cached, self._offset * res, self._pending * res**2, self.entropy)
+        out = np.empty(8)
+        status = S.belief(self._state(), self._model(), self.kernel_params(), out)
+        if status == S.NO_MASS:
+            raise ValueError("pdf has no mass to compress")
+        if status == S.NOT_POSITIVE_DEFINITE:
+            raise ValueError("covariance must be positive definite")
+        return self.belief_of(out)
 
-    def _belief_floats(self) -> tuple[float, float, float, float, tuple]:
-        """:meth:`belief`'s [x̂^MAP, H] as floats after a reset, and what :meth:`_belief_from` builds that
-        belief from (the per-step path of SearchAgent and of the demonstrations' replay).
+    def belief_of(self, out: np.ndarray, cache: np.ndarray | None = None) -> Belief:
+        """The :class:`Belief` of a :func:`~pbdpomdp.estimation._pmf_step.belief` output ``out`` (8,) and
+        the filter's ``cache`` it was computed from (default: the current one): [x̂^MAP, H], mean and
+        covariance, displaced and widened as it says."""
+        cache = self._cache if cache is None else cache
+        displacement, variance = out[4:7], float(out[7])
+        covariance = cache[S.C_COV:S.C_COV + 9].reshape(3, 3) + variance * np.eye(3)
+        return Belief._trusted(out[0:3].copy(), float(out[3]), cache[S.C_MEAN:S.C_MEAN + 3] + displacement, covariance)
 
-        The same floats as ``belief()``: the offset times the resolution and the map position plus it,
-        one IEEE operation each, and the widened entropy of :func:`~pbdpomdp.estimation.compress.displaced`.
-        """
-        res = self.grid.resolution
-        cached = self._cached
-        if cached is None:  # the masses changed since the last belief
-            cached = self._cached = compress(self._pdf, self.grid, bbox=self.bbox_, entropy=self.entropy)
-        ox, oy, oz = self._offset.tolist()
-        ox, oy, oz = ox * res, oy * res, oz * res
-        variance = self._pending * res**2
-        x, y, z = cached.map_position.tolist()
-        h = _widened_entropy(cached, variance) if self.entropy == "gaussian" else cached.entropy
-        return x + ox, y + oy, z + oz, h, (cached, ox, oy, oz, variance)
+    # -- the kernels' view --------------------------------------------------------------------
+    def kernel(self) -> tuple[tuple, float] | None:
+        """((state, model, params), q): the arguments of the step kernels of
+        :mod:`~pbdpomdp.estimation._pmf_step` and the motion noise (m²/m), or None when the filter's
+        class redefines a step or its motion model has no kernel form (the agent then calls the
+        methods)."""
+        noise = self.kernel_noise_per_metre()
+        if (noise is None or self._pdfs is None
+                or overrides(self, PointMassFilter, "predict", "update", "belief", "recover", "_fill_table")):
+            return None
+        return (self._state(), self._model(), self.kernel_params()), noise
 
-    def _belief_from(self, parts: tuple) -> Belief:
-        """The Belief ``belief()`` returned when :meth:`_belief_floats` gave ``parts``."""
-        cached, ox, oy, oz, variance = parts
-        return displaced(cached, np.array([ox, oy, oz]), variance, self.entropy)
+    def kernel_params(self) -> np.ndarray:
+        """The step kernels' constants (N_PARAMS,) (:mod:`pbdpomdp.estimation._pmf_step`)."""
+        params = np.zeros(S.N_PARAMS)
+        params[S.RES] = self.grid.resolution
+        params[S.NOISE_BATCH] = self.noise_batch
+        params[S.MEASUREMENT_LENGTH] = self.measurement_length
+        params[S.EXPLAIN_LEVEL] = self.likelihood.miss * (1 + 1e-9)
+        params[S.RECOVER_THRESHOLD] = self.recover_threshold
+        params[S.ACTIVE_THRESHOLD] = self.active_threshold
+        params[S.MAP_RTOL] = MAP_RTOL
+        params[S.EXACT] = 1.0 if self.entropy == "exact" else 0.0
+        params[S.LOG_CELL_VOLUME] = math.log(self.grid.cell_volume)
+        params[S.LOG_MISS5] = 5.0 * math.log(self.likelihood.miss)
+        return params
+
+    def kernel_noise_per_metre(self) -> float | None:
+        """q (m²/m) of the motion noise for the step kernels, or None when the motion model has no kernel
+        form (then the agent runs the Python loop)."""
+        return self.motion.noise_per_metre if type(self.motion) is MotionModel else None
+
+    def _state(self) -> tuple:
+        return (self._pdfs, self.bbox_, self._offset, self._pressed, self._scal, self._flags, self._cache)
+
+    def _model(self) -> tuple:
+        cells = self.cells_
+        tables, have = cells.feature_tables()
+        lower, upper = self.world._corners("solids")
+        return (cells.free, cells.blocked, cells.n_blocked, tables, have, self.grid.lower, lower, upper, _TIPS)
+
+    def _fill_table(self, feature: int) -> None:
+        """Compute (or take from the likelihood's cache) the cell likelihood of ``feature``."""
+        self.cells_.fill_feature_table(feature)
+
+    # -- state, by name -----------------------------------------------------------------------
+    @property
+    def _pdf(self) -> np.ndarray:
+        """The buffer holding the masses (a view of the state)."""
+        return self._pdfs[self._flags[S.WHICH]]
+
+    @property
+    def _buffer(self) -> np.ndarray:
+        return self._pdfs[1 - self._flags[S.WHICH]]
+
+    @property
+    def _pending(self) -> float:
+        """Motion noise not yet applied to the grid, cells² per axis."""
+        return float(self._scal[S.PENDING])
+
+    @property
+    def log_evidence_(self) -> float:
+        """log p(ỹ_t | ỹ_{0:t−1}) of the last update (0 when it was skipped)."""
+        return float(self._scal[S.LOG_EVIDENCE])
+
+    @property
+    def dropped_mass_(self) -> float:
+        """Mass cropped by the active region since the reset."""
+        return float(self._scal[S.DROPPED])
+
+    @property
+    def last_dropped_(self) -> float:
+        """Mass cropped by the last normalisation."""
+        return float(self._scal[S.LAST_DROPPED])
 
     # -- inspection ---------------------------------------------------------------------------
     @property
@@ -319,112 +334,42 @@ class PointMassFilter:
 
     # -- internals ----------------------------------------------------------------------------
     def _require_reset(self) -> None:
-        if self._pdf is None:
+        if self._pdfs is None:
             raise RuntimeError("call reset(prior, rng) before using the filter")
 
-    def _normalise(self, total: float) -> None:
-        """Scale the pdf to sum 1 and, with an active region, crop it (both buffers stay zero outside)."""
-        self._changed()
-        crop = self.active_threshold > 0
-        old = self.bbox_
-        self.bbox_, dropped = K.scale_crop(self._pdf, 1.0 / total, self.active_threshold, crop, old)
-        if crop:
-            K.zero_outside(self._buffer, old, self.bbox_)
-        self.last_dropped_ = float(dropped)
-        self.dropped_mass_ += self.last_dropped_
-
-    def _grow(self, pad: int) -> None:
-        if self.active_threshold > 0:
-            self.bbox_ = K.expand_bbox(self.bbox_, np.array(self.grid.shape), pad)
-
-    def _shift(self, axis: int, sign: int) -> float:
-        """Move the masses one cell along ``axis``; returns the fraction that was blocked.
-
-        When nothing was blocked the density moved rigidly, so a cached belief is moved with it
-        instead of being recomputed.
-        """
-        di, dj, dk = (sign * s for s in _STEPS[axis])
-        blocked = self.cells_.blocked[axis, 1 if sign > 0 else 0]
-        cached = self._cached
-        held = K.shift_blocked(self._pdf, self._buffer, self.cells_.free, blocked, di, dj, dk, self.bbox_)
-        self._changed()
-        self._pdf, self._buffer = self._buffer, self._pdf
-        self._grow(1)
-        if held == 0.0 and cached is not None:
-            step = np.zeros(3)
-            step[axis] = sign * self.grid.resolution
-            self._cached = displaced(cached, step, 0.0, self.entropy)
-        return held
-
-    def _changed(self) -> None:
-        """The masses moved or were reweighted: the cached belief and the pressed state are stale."""
-        self._cached = None
-        self._pressed[...] = False
-
-    def _anchor(self, feature: int) -> None:
-        """Put the sub-cell offset on the surfaces a contact says the plug is pressed against.
-
-        A contact means the plug is at a surface, so the offset along its normal is set to where that
-        surface cuts the most likely cell (found by bisection on the world's free space, from the
-        cell's centre — or its far face when the centre is inside the solid — to one cell beyond
-        its centre).
-        """
-        index = K.map_index(self._pdf, self.bbox_, 1e-9)
-        centre = self.grid.position_of(index)
-        res = self.grid.resolution
-
-        def free_at(axis: int, t: float) -> bool:
-            probe = centre.copy()
-            probe[axis] += t * res
-            return bool(self.world.is_free(probe))
-
-        for bit, axis, side in _CONTACT_SIDES:
-            if not feature & bit:
-                continue
-            if free_at(axis, side * 1.0):
-                continue  # no surface within a cell: leave the offset as it is
-            free_t = next((t for t in (0.0, -0.25, -0.5) if free_at(axis, side * t)), None)
-            if free_t is None:
-                continue  # the plug fits only elsewhere in the cell: leave the offset
-            blocked_t = 1.0
-            for _ in range(24):
-                mid = 0.5 * (free_t + blocked_t)
-                if free_at(axis, side * mid):
-                    free_t = mid
-                else:
-                    blocked_t = mid
-            self._offset[axis] = float(np.clip(side * free_t, -_PRESSED_OFFSET, _PRESSED_OFFSET))
-            self._pressed[axis, (side + 1) // 2] = True
-
-    def _diffuse(self, variance: float) -> None:
-        """Apply isotropic diffusion of ``variance`` cells² per axis as 3-tap passes."""
-        self._changed()
-        passes = int(np.ceil(variance / _MAX_PASS_VARIANCE))
-        a = variance / (2.0 * passes)
-        for _ in range(passes):
-            K.diffuse_blocked(self._pdf, self._buffer, self.cells_.free, self.cells_.n_blocked, a, self.bbox_)
-            self._pdf, self._buffer = self._buffer, self._pdf
-            self._grow(1)
-
-    def _recover(self, feature: int, likelihood: np.ndarray, explain_level: float) -> float:
-        """Re-spread the prior until ``feature`` is explained; returns the new unnormalised total."""
+    def recover(self, feature: int) -> None:
+        """Finish an update the kernel found UNEXPLAINED (no cell holding mass explains ``feature``):
+        re-spread the prior by a widening Gaussian blur until 1 % of its mass explains the reading, else
+        restart from the cells that explain it, else ignore the reading; then normalise and anchor.
+        Each recovery is counted and logged (the blur uses scipy.ndimage: Python, rarely run)."""
         self.recoveries_ += 1
+        self._fill_table(feature)
+        likelihood = self.cells_.feature_tables()[0][feature]
+        explain_level = self.likelihood.miss * (1 + 1e-9)
+        pdf, bbox = self._pdf, self.bbox_
         # Undo the in-place multiplication (the likelihood is positive on every free cell).
-        view = tuple(slice(self.bbox_[2 * a], self.bbox_[2 * a + 1]) for a in range(3))
+        view = tuple(slice(bbox[2 * a], bbox[2 * a + 1]) for a in range(3))
         safe = np.where(likelihood[view] > 0, likelihood[view], 1.0)
-        self._pdf[view] /= safe
-        prior = self._pdf.copy()
-        prior_bbox = self.bbox_.copy()
-        res = self.grid.resolution
+        pdf[view] /= safe
+        prior = pdf.copy()
+        prior_bbox = bbox.copy()
+        self._flags[S.CACHE_VALID] = 0
+        self._pressed[...] = False
+        self._scal[S.TOTAL] = self._respread(feature, likelihood, explain_level, prior, prior_bbox)
+        S.normalise(self._state(), self._model(), self.kernel_params(), feature)
+
+    def _respread(self, feature: int, likelihood: np.ndarray, explain_level: float, prior: np.ndarray,
+                  prior_bbox: np.ndarray) -> float:
+        """The recovery's new unnormalised pdf (in place) and its total."""
+        pdf, res = self._pdf, self.grid.resolution
         std = self.recovery_std
         diagonal = float(np.linalg.norm(self.grid.upper - self.grid.lower))
         while std <= diagonal:
             # A wide Gaussian blur (not blocked by solids, which are then emptied): a rare, coarse step.
-            _blur(prior, prior_bbox, std / res, self._pdf)
-            self._pdf *= self.cells_.free
-            self.bbox_ = full_bbox(self.grid)
-            self._changed()
-            total, explained = K.multiply_total(self._pdf, likelihood, explain_level, self.bbox_)
+            _blur(prior, prior_bbox, std / res, pdf)
+            pdf *= self.cells_.free
+            self.bbox_[:] = full_bbox(self.grid)
+            total, explained = K.multiply_total(pdf, likelihood, explain_level, self.bbox_)
             if explained >= _RECOVERY_TARGET:
                 log.info("feature %d unexplained by the belief: recovered by spreading it by %.3f m", feature, std)
                 return total
@@ -433,18 +378,18 @@ class PointMassFilter:
         explains = self.cells_.explained(feature)
         if explains.sum() > 0:
             log.info("feature %d unexplained by the belief: restarted from the cells that explain it", feature)
-            self._pdf[...] = explains * likelihood
-            self.bbox_ = full_bbox(self.grid)
-            return float(self._pdf.sum())
+            pdf[...] = explains * likelihood
+            self.bbox_[:] = full_bbox(self.grid)
+            return float(pdf.sum())
         # Warn once per episode (a repeated impossible reading would flood the log), then debug.
         level = logging.DEBUG if self._ignored_warned else logging.WARNING
         log.log(level, "feature %d is explained by no cell of the grid: measurement ignored", feature)
         self._ignored_warned = True
         self.ignored_ += 1
         self._restore(prior, prior_bbox)
-        return float(self._pdf.sum())
+        return float(pdf.sum())
 
     def _restore(self, pdf: np.ndarray, bbox: np.ndarray) -> None:
         self._pdf[...] = pdf
         self._buffer[...] = 0.0
-        self.bbox_ = bbox.copy()
+        self.bbox_[:] = bbox

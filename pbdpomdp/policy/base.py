@@ -11,11 +11,14 @@ direction currently followed to a unit search direction (ARCHITECTURE.md, "Contr
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["BasePolicy", "Policy", "check_belief", "check_current", "unit"]
+from pbdpomdp.kernel_rule import overrides
+
+__all__ = ["BasePolicy", "Policy", "PolicyKernel", "check_belief", "overrides", "check_current", "unit"]
 
 #: |‖current‖ - 1| allowed for a "unit" current direction.
 UNIT_TOLERANCE = 1e-6
@@ -67,6 +70,25 @@ def unit(vector: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     return vector / norm if norm > 1e-12 else np.array(fallback, dtype=np.float64)
 
 
+@dataclass(frozen=True, eq=False)
+class PolicyKernel:
+    """How the agent's step kernel (:mod:`pbdpomdp.policy._agent_step`) runs a policy.
+
+    ``kind`` is one of the kinds of :mod:`pbdpomdp.policy._baseline_kernels` (``KIND_*``); ``params``
+    (P,) float64 its constants; ``state`` (S,) int64 and ``perturbation`` (3,) float64 are the
+    policy's own state arrays (advanced in place by the kernel); ``normals`` says whether a step
+    consumes one standard normal triple from the policy's generator; ``gmm`` the GMM policy's
+    conditioning arrays (else None).
+    """
+
+    kind: int
+    params: np.ndarray
+    state: np.ndarray
+    perturbation: np.ndarray
+    normals: bool = False
+    gmm: tuple | None = None
+
+
 def _normalised(vector: np.ndarray) -> np.ndarray:
     """``vector / ‖vector‖`` for a float (3,) array (no ~0 guard: a zero vector gives NaN, as it did)."""
     return vector / math.sqrt(vector.dot(vector))
@@ -99,27 +121,9 @@ class BasePolicy:
         """Unit search direction (3,) for the socket-frame belief ``b`` (4,)."""
         return _normalised(np.asarray(self._direction(check_belief(b), check_current(current)), dtype=np.float64))
 
-    def _direction_unchecked(self, b: np.ndarray, current: np.ndarray) -> np.ndarray:
-        """:meth:`direction` without validation, for :class:`~pbdpomdp.policy.control.SearchAgent`.
-
-        ``b`` is a finite float (4,) array (copied before the subclass sees it) and ``current`` the
-        policy's previous output (a float (3,) unit array) or zeros; the result is the same as
-        :meth:`direction`'s.
-        """
-        cx, cy, cz = current.tolist()
-        norm = math.sqrt(cx * cx + cy * cy + cz * cz)  # = sqrt(current.dot(current)): the same sum of squares
-        return self._normalise_array(self._direction(b.copy(), current / norm if norm != 0.0 else None))
-
-    @staticmethod
-    def _normalise_array(out: np.ndarray) -> np.ndarray:
-        """``_normalised(np.asarray(out, dtype=np.float64))``, in floats for a float64 (3,) array (the
-        same three quotients; numpy's answer for a zero vector or another shape)."""
-        if type(out) is np.ndarray and out.dtype == np.float64 and out.shape == (3,):
-            x, y, z = out.tolist()
-            norm = math.sqrt(x * x + y * y + z * z)
-            if norm != 0.0:
-                return np.array([x / norm, y / norm, z / norm])
-        return _normalised(np.asarray(out, dtype=np.float64))
+    def kernel(self) -> PolicyKernel | None:
+        """The policy's step kernel and state (None: the agent calls :meth:`direction` in Python)."""
+        return None
 
     def _direction(self, b: np.ndarray, current: np.ndarray | None) -> np.ndarray:
         raise NotImplementedError

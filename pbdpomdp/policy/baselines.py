@@ -27,7 +27,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from pbdpomdp.policy.base import BasePolicy, unit
+from pbdpomdp.policy import _baseline_kernels as BK
+from pbdpomdp.policy.base import BasePolicy, PolicyKernel, check_belief, check_current, overrides, unit
 
 __all__ = [
     "GreedyPolicy",
@@ -40,6 +41,8 @@ __all__ = [
 ]
 
 _MINUS_X = np.array([-1.0, 0.0, 0.0])
+_NO_FLOATS = np.zeros(0)
+_NO_INTS = np.zeros(0, dtype=np.int64)
 
 
 def _positive(value: Any, name: str) -> float:
@@ -48,39 +51,30 @@ def _positive(value: Any, name: str) -> float:
     return float(value)
 
 
-def _unit3_floats(x: float, y: float, z: float) -> tuple[float, float, float]:
-    """(x, y, z) / its norm, or -x when the norm is ~0."""
-    norm = math.sqrt(x * x + y * y + z * z)
-    if norm > 1e-12:
-        return x / norm, y / norm, z / norm
-    return -1.0, 0.0, 0.0
-
-
-def _normalised3(x: float, y: float, z: float) -> np.ndarray:
-    """BasePolicy's normalisation of the direction (x, y, z) as a fresh (3,) array: the same quotients."""
-    norm = math.sqrt(x * x + y * y + z * z)
-    if norm != 0.0:
-        return np.array([x / norm, y / norm, z / norm])
-    return BasePolicy._normalise_array(np.array([x, y, z]))
-
-
-def _greedy(b: np.ndarray) -> np.ndarray:
-    x, y, z, _ = b.tolist()
-    return np.array(_unit3_floats(-x, -y, -z))
+def _checked(ok: bool, out: np.ndarray) -> np.ndarray:
+    if not ok:
+        raise ValueError(f"direction must be a finite, non-zero (3,) vector, got {out!r}")
+    return out
 
 
 class GreedyPolicy(BasePolicy):
     """Myopic Greedy: head from the most likely position straight for the socket (deterministic)."""
 
-    def _direction(self, b: np.ndarray, current: np.ndarray | None) -> np.ndarray:
-        return _greedy(b)
+    def direction(self, b: np.ndarray, current: np.ndarray) -> np.ndarray:
+        if overrides(self, GreedyPolicy, "_direction"):
+            return super().direction(b, current)
+        check_current(current)
+        out = np.empty(3)
+        return _checked(BK.greedy_direction(check_belief(b), out), out)
 
-    def _direction_unchecked(self, b: np.ndarray, current: np.ndarray) -> np.ndarray:
-        """BasePolicy's normalised ``_greedy(b)`` in floats (the same quotients; ``current`` is unused)."""
-        if type(self)._direction is not GreedyPolicy._direction:  # a subclass with a direction of its own
-            return BasePolicy._direction_unchecked(self, b, current)
-        x, y, z, _ = b.tolist()
-        return _normalised3(*_unit3_floats(-x, -y, -z))
+    def _direction(self, b: np.ndarray, current: np.ndarray | None) -> np.ndarray:
+        out = np.empty(3)
+        return _checked(BK.greedy_direction(b, out), out)
+
+    def kernel(self) -> PolicyKernel | None:
+        if overrides(self, GreedyPolicy, "_direction", "direction"):
+            return None
+        return PolicyKernel(BK.KIND_GREEDY, _NO_FLOATS, _NO_INTS, np.zeros(3))
 
 
 class SpiralPolicy(BasePolicy):
@@ -100,48 +94,42 @@ class SpiralPolicy(BasePolicy):
     phase_ : {"approach", "centre", "spiral"}
     """
 
+    _PHASES = ("approach", "centre", "spiral")  # by BK.APPROACH, BK.CENTRE, BK.SPIRALLING
+
     def __init__(self, pitch: float = 0.02, wall_tolerance: float = 0.005, press: float = 0.2) -> None:
         self.pitch = _positive(pitch, "pitch")
         self.wall_tolerance = _positive(wall_tolerance, "wall_tolerance")
         if not (isinstance(press, (int, float)) and 0 <= press <= 1):
             raise ValueError(f"press must be in [0, 1], got {press!r}")
         self.press = float(press)
-        self.phase_ = "approach"
+        self._params = np.array([self.pitch, self.wall_tolerance, self.press])
+        self._phase = np.zeros(1, dtype=np.int64)  # the kernel's state: BK.APPROACH
+
+    @property
+    def phase_(self) -> str:
+        return self._PHASES[int(self._phase[0])]
+
+    @phase_.setter
+    def phase_(self, value: str) -> None:
+        self._phase[0] = self._PHASES.index(value)
 
     def _reset(self, rng: np.random.Generator | None) -> None:
-        self.phase_ = "approach"
+        self._phase[0] = BK.APPROACH
+
+    def direction(self, b: np.ndarray, current: np.ndarray) -> np.ndarray:
+        if overrides(self, SpiralPolicy, "_direction"):
+            return super().direction(b, current)
+        check_current(current)
+        return self._direction(check_belief(b), None)
 
     def _direction(self, b: np.ndarray, current: np.ndarray | None) -> np.ndarray:
-        return np.array(self._direction_floats(*b.tolist()))
+        out = np.empty(3)
+        return _checked(BK.spiral_direction(b, self._params, self._phase, out), out)
 
-    def _direction_unchecked(self, b: np.ndarray, current: np.ndarray) -> np.ndarray:
-        """BasePolicy's normalised ``_direction(b)`` in floats (the same quotients; ``current`` is unused)."""
-        if type(self)._direction is not SpiralPolicy._direction:  # a subclass with a direction of its own
-            return BasePolicy._direction_unchecked(self, b, current)
-        return _normalised3(*self._direction_floats(*b.tolist()))
-
-    def _direction_floats(self, x: float, y: float, z: float, _h: float = 0.0) -> tuple[float, float, float]:
-        """The unit direction for the belief [x, y, z, H] as floats (advances ``phase_``)."""
-        on_wall = x <= self.wall_tolerance
-        radius = math.sqrt(y * y + z * z)
-        if self.phase_ == "approach":
-            if not on_wall:
-                return _unit3_floats(-x, -y, -z)
-            self.phase_ = "centre"
-        if self.phase_ == "centre":
-            if radius > 0.5 * self.pitch:
-                return _unit3_floats(-self.press, -(y / radius), -(z / radius))
-            self.phase_ = "spiral"
-        if radius < 1e-9:
-            ry, rz = 1.0, 0.0
-        else:
-            ry, rz = y / radius, z / radius
-        ty, tz = -rz, ry  # tangential: counter-clockwise seen from the teacher
-        a = self.pitch / (2.0 * math.pi)
-        c = max(radius, a)
-        sy, sz = a * ry + c * ty, a * rz + c * tz
-        norm = math.sqrt(sy * sy + sz * sz)
-        return _unit3_floats(-self.press, sy / norm, sz / norm)
+    def kernel(self) -> PolicyKernel | None:
+        if overrides(self, SpiralPolicy, "_direction", "direction"):
+            return None
+        return PolicyKernel(BK.KIND_SPIRAL, self._params, self._phase, np.zeros(3))
 
 
 class RandomPolicy(BasePolicy):
@@ -183,17 +171,28 @@ class NoisyGreedyDemonstrator(BasePolicy):
         self.sigma = _positive(sigma, "sigma")
         self.time_constant = _positive(time_constant, "time_constant")
         self.dt = _positive(dt, "dt")
+        a = self.dt / self.time_constant
+        self._params = np.array([1.0 - a, self.sigma * math.sqrt(2.0 * a)])  # BK.KEEP, BK.SCALE
         self._perturbation = np.zeros(3)
 
     def _reset(self, rng: np.random.Generator | None) -> None:
-        self._perturbation = self.sigma * rng.standard_normal(3) if rng is not None else np.zeros(3)
+        self._perturbation[:] = self.sigma * rng.standard_normal(3) if rng is not None else 0.0
 
     def _direction(self, b: np.ndarray, current: np.ndarray | None) -> np.ndarray:
-        rng = self._require_rng()
-        a = self.dt / self.time_constant
-        self._perturbation = (1.0 - a) * self._perturbation + self.sigma * math.sqrt(2.0 * a) * rng.standard_normal(3)
-        greedy = _greedy(b)
-        return unit(greedy + self._perturbation, fallback=greedy)
+        normal = self._require_rng().standard_normal(3)
+        out = np.empty(3)
+        return _checked(BK.noisy_greedy_direction(b, self._params, self._perturbation, normal, out), out)
+
+    def direction(self, b: np.ndarray, current: np.ndarray) -> np.ndarray:
+        if overrides(self, NoisyGreedyDemonstrator, "_direction"):
+            return super().direction(b, current)
+        check_current(current)
+        return self._direction(check_belief(b), None)
+
+    def kernel(self) -> PolicyKernel | None:
+        if overrides(self, NoisyGreedyDemonstrator, "_direction", "direction") or getattr(self, "_rng", None) is None:
+            return None
+        return PolicyKernel(BK.KIND_NOISY_GREEDY, self._params, _NO_INTS, self._perturbation, normals=True)
 
 
 def _make_gmm(model: Any = None, path: Any = None, **options: Any) -> BasePolicy:

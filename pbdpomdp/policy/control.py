@@ -60,9 +60,11 @@ from typing import Any
 
 import numpy as np
 
-from pbdpomdp.estimation.base import shortcut as _shortcut
+from pbdpomdp.policy import _agent_step as AS
+from pbdpomdp.policy import _baseline_kernels as BK
+from pbdpomdp.policy import _control_kernels as CK
 from pbdpomdp.policy import _kernels
-from pbdpomdp.policy.base import BasePolicy, check_belief, check_current, unit
+from pbdpomdp.policy.base import BasePolicy, PolicyKernel, check_belief, check_current, overrides, unit
 from pbdpomdp.policy.gmm import GaussianMixture
 from pbdpomdp.world import ContactFeature
 
@@ -77,8 +79,12 @@ __all__ = [
     "force_modulation",
 ]
 
-_SURFACE = int(ContactFeature.SURFACE)
-_EDGES = int(ContactFeature.EDGE_POS_Y | ContactFeature.EDGE_NEG_Y | ContactFeature.EDGE_POS_Z | ContactFeature.EDGE_NEG_Z)
+
+_ZERO3 = np.zeros(3)
+_NO_INTS = np.zeros(0, dtype=np.int64)
+#: The conditioning arrays of the step kernel for a policy that is not a GMM (empty, of the GMM's types).
+_NO_GMM = (np.zeros((0, 4)), np.zeros((0, 4, 4)), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3, 4)), np.zeros(0),
+           np.zeros((0, 3)), np.zeros(0))
 
 #: Metadata tags of saved policies.
 POLICY_TAG = "pbdpomdp.GMMPolicy"
@@ -124,18 +130,7 @@ def favoured_expectation(weights: np.ndarray, means: np.ndarray, current: np.nda
 def force_modulation(direction: np.ndarray, force: np.ndarray, force_scale: float = 5.0) -> np.ndarray:
     """Eq. 4.5.4: rotate ``direction`` (3,) toward +x by the lateral force (3,) N on the plug."""
     dx, dy, dz = np.asarray(direction, dtype=np.float64).tolist()
-    return np.array(_modulated(dx, dy, dz, float(force[1]), float(force[2]), force_scale))
-
-
-def _modulated(dx: float, dy: float, dz: float, fy: float, fz: float, force_scale: float) -> tuple[float, float, float]:
-    """``R_y(-c(F_z) pi/2) R_z(c(F_y) pi/2) (dx, dy, dz)`` of Eq. 4.5.4 in floats."""
-    c_y = min(max(fy / force_scale, -1.0), 1.0)
-    c_z = min(max(fz / force_scale, -1.0), 1.0)
-    angle_z, angle_y = c_y * math.pi / 2, -c_z * math.pi / 2
-    cz, sz = math.cos(angle_z), math.sin(angle_z)
-    ux, uy = cz * dx - sz * dy, sz * dx + cz * dy  # R_z first
-    cy, sy = math.cos(angle_y), math.sin(angle_y)
-    return cy * ux + sy * dz, uy, cy * dz - sy * ux
+    return np.array(CK.modulated(dx, dy, dz, float(force[1]), float(force[2]), float(force_scale)))
 
 
 def _all_finite(values: list) -> bool:
@@ -150,15 +145,6 @@ def _check_vector(value: Any, size: int, name: str) -> np.ndarray:
     if out.shape != (size,) or not _all_finite(out.tolist()):
         raise ValueError(f"{name} must be a finite ({size},) vector, got {value!r}")
     return out
-
-
-def _floats(value: Any, size: int, name: str) -> list:
-    """``_check_vector(value, size, name).tolist()``, without the copy for a float64 ndarray of that shape."""
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (size,):
-        values = value.tolist()
-        if _all_finite(values):
-            return values
-    return _check_vector(value, size, name).tolist()
 
 
 def _check_feature(feature: Any, name: str = "feature") -> int:
@@ -269,19 +255,26 @@ class SearchController:
         if not isinstance(config, ControllerConfig):
             raise ValueError(f"config must be a ControllerConfig, got {type(config).__name__}")
         self.config = config
-        self.touched_ = False  # a surface was touched since the last reset (``hold_contact``)
+        self._params = _controller_params(config)
+        self._state = np.zeros(1, dtype=np.int64)  # CK.TOUCHED
+
+    @property
+    def touched_(self) -> bool:
+        """A surface was touched since the last reset (``hold_contact``)."""
+        return bool(self._state[CK.TOUCHED])
+
+    @touched_.setter
+    def touched_(self, value: bool) -> None:
+        self._state[CK.TOUCHED] = int(bool(value))
 
     def reset(self) -> None:
         """Forget the episode's contact state (called by :meth:`SearchAgent.reset`)."""
-        self.touched_ = False
+        self._state[CK.TOUCHED] = 0
 
     def speed(self, position: np.ndarray) -> float:
         """nu of Eq. 4.5.5 for the believed socket-frame position (3,) m; m/s."""
-        return self._speed(*_check_vector(position, 3, "position").tolist())
-
-    def _speed(self, x: float, y: float, z: float) -> float:
-        cfg = self.config
-        return min(max(cfg.speed_gain * math.sqrt(x * x + y * y + z * z), cfg.min_speed), cfg.max_speed)
+        x, y, z = _check_vector(position, 3, "position").tolist()
+        return float(CK.speed(self._params, x, y, z))
 
     def command(self, direction: np.ndarray, wrench: np.ndarray, feature: int, position: np.ndarray) -> np.ndarray:
         """Velocity command (3,) m/s, wall frame.
@@ -297,58 +290,31 @@ class SearchController:
         position : (3,) array
             Believed socket-frame position x_hat, m (for the speed law).
         """
-        direction = _check_vector(direction, 3, "direction").tolist()
-        wrench = _check_vector(wrench, 6, "wrench").tolist()
-        feature = _check_feature(feature)
-        position = _check_vector(position, 3, "position").tolist()
-        return self._command_floats(direction, wrench, feature, position)
+        out = np.empty(3)
+        CK.command(_check_vector(direction, 3, "direction"), _check_vector(wrench, 6, "wrench"),
+                   _check_feature(feature), _check_vector(position, 3, "position"), self._params, self._state, out)
+        return out
 
-    def _command_floats(self, direction: Sequence[float], wrench: Sequence[float], feature: int,
-                        position: Sequence[float]) -> np.ndarray:
-        """:meth:`command` for validated finite floats (SearchAgent's per-step path)."""
-        cfg = self.config
-        dx, dy, dz = direction
-        fx, fy, fz = wrench[0], wrench[1], wrench[2]
-        surface = feature & _SURFACE
-        if cfg.hold_contact:
-            self.touched_ = touched = self.touched_ or bool(surface)
-            surface = surface or touched
-        if cfg.modulate:
-            if surface and cfg.modulation == "edges":
-                dx, dy, dz = _modulated(0.0, dy, dz, fy, fz, cfg.force_scale) if feature & _EDGES else (0.0, dy, dz)
-            elif surface and cfg.modulation == "tangential":
-                dx, dy, dz = _modulated(0.0, dy, dz, fy, fz, cfg.force_scale)
-            else:
-                dx, dy, dz = _modulated(dx, dy, dz, fy, fz, cfg.force_scale)
-        nu = self._speed(*position)
-        regulation = min(max(-cfg.force_gain * (cfg.force_target - fx), -cfg.max_speed), cfg.max_speed)
-        if math.sqrt(fx * fx + fy * fy + fz * fz) > cfg.force_limit:
-            if cfg.over_limit == "stop":
-                return np.array([max(regulation, 0.0), 0.0, 0.0])
-            return self._comply(dx, dy, dz, fy, fz, nu, regulation)
-        if surface:
-            if cfg.hold_contact:
-                regulation = min(regulation, 0.0)  # only press: see ``hold_contact``
-            scale = nu
-            if cfg.tangent_floor > 0.0:
-                scale = nu / max(math.sqrt(dy * dy + dz * dz), cfg.tangent_floor)
-            if cfg.lift_priority and dx > 0.0:
-                return np.array([max(regulation, 0.0) + nu * dx, scale * dy, scale * dz])
-            return np.array([regulation + nu * max(dx, 0.0), scale * dy, scale * dz])
-        return np.array([nu * dx, nu * dy, nu * dz])
+    def kernel(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The law's kernel constants and state ((N_PARAMS,) float64, (1,) int64; None for a subclass that
+        redefines :meth:`command`: the agent then calls it in Python)."""
+        if type(self).command is not SearchController.command:
+            return None
+        return self._params, self._state
 
-    @staticmethod
-    def _comply(dx: float, dy: float, dz: float, fy: float, fz: float, nu: float, regulation: float) -> np.ndarray:
-        """Above the force limit (``over_limit="comply"``): keep the tangential command's part that does
-        not push against the lateral force (fy, fz), add a back-off nu along it, keep any lift."""
-        lateral = math.sqrt(fy * fy + fz * fz)
-        if lateral > 1e-9:
-            uy, uz = fy / lateral, fz / lateral
-            push = dy * uy + dz * uz
-            if push < 0.0:
-                dy, dz = dy - push * uy, dz - push * uz
-            dy, dz = dy + uy, dz + uz
-        return np.array([max(regulation, 0.0) + nu * max(dx, 0.0), nu * dy, nu * dz])
+
+def _controller_params(cfg: ControllerConfig) -> np.ndarray:
+    """:mod:`pbdpomdp.policy._control_kernels`' constants of a configuration."""
+    params = np.zeros(CK.N_PARAMS)
+    for index, value in (
+            (CK.FORCE_SCALE, cfg.force_scale), (CK.FORCE_TARGET, cfg.force_target), (CK.FORCE_GAIN, cfg.force_gain),
+            (CK.FORCE_LIMIT, cfg.force_limit), (CK.SPEED_GAIN, cfg.speed_gain), (CK.MIN_SPEED, cfg.min_speed),
+            (CK.MAX_SPEED, cfg.max_speed), (CK.MODULATE, cfg.modulate),
+            (CK.MODULATION, ("direction", "tangential", "edges").index(cfg.modulation)),
+            (CK.COMPLY, cfg.over_limit == "comply"), (CK.TANGENT_FLOOR, cfg.tangent_floor),
+            (CK.HOLD_CONTACT, cfg.hold_contact), (CK.LIFT_PRIORITY, cfg.lift_priority)):
+        params[index] = float(value)
+    return params
 
 
 class GMMPolicy(BasePolicy):
@@ -421,17 +387,12 @@ class GMMPolicy(BasePolicy):
         """Unit search direction (3,) for the socket-frame belief ``b`` (4,) (Eq. 4.5.1-4.5.3)."""
         b = check_belief(b)
         check_current(current)
-        return self._direction_unchecked(b, np.array(current, dtype=np.float64))
+        return self._direction(b, np.array(current, dtype=np.float64))
 
     def _direction(self, b: np.ndarray, current: np.ndarray | None) -> np.ndarray:
-        return self._direction_unchecked(b, np.zeros(3) if current is None else current)
-
-    def _direction_unchecked(self, b: np.ndarray, current: np.ndarray) -> np.ndarray:
-        """:meth:`direction` for a finite float (4,) ``b`` and a (3,) unit or zero float ``current``.
-
-        conditional(), alignment_weights() and favoured_expectation() in one kernel call; a mode
-        switch (and the rare fallbacks) continue in Python with the generator.
-        """
+        """conditional(), alignment_weights() and favoured_expectation() in one kernel call; a mode
+        switch (and the rare fallbacks) continue in Python with the generator."""
+        current = np.zeros(3) if current is None else current
         state = self._kernel_state()
         out = np.empty(3)
         status = _kernels.gmr_direction(b, current, self.mode_threshold, *state.parameters, state.weights, state.means,
@@ -440,11 +401,18 @@ class GMMPolicy(BasePolicy):
             return out
         return self._direction_after(status, current, state, out)
 
+    def kernel(self) -> PolicyKernel | None:
+        if overrides(self, GMMPolicy, "direction", "_direction", "_direction_after"):
+            return None
+        state = self._kernel_state()
+        return PolicyKernel(BK.KIND_GMM, np.array([self.mode_threshold]), _NO_INTS, np.zeros(3),
+                            gmm=(*state.parameters, state.weights, state.means, state.alpha))
+
     def _direction_after(self, status: int, current: np.ndarray, state: "_GMRKernelState", out: np.ndarray) -> np.ndarray:
         """The rest of :meth:`_direction_unchecked` when ``gmr_direction`` returned ``status`` (not done)
         for ``current`` (3,), with the conditional in ``state``'s buffers and ``out`` (3,) its output
         buffer: a new mode drawn with the generator, or a fallback. Also the hook of the studies' fused
-        rollout loop (:mod:`pbdpomdp.studies._fast_rollout`), which runs the kernel itself."""
+        rollout loop, which runs the kernel itself (through :mod:`pbdpomdp.policy._agent_step`)."""
         weights, means, alpha = state.weights, state.means, state.alpha
         norm = math.sqrt(current.dot(current))
         followed = current / norm if norm != 0.0 else None
@@ -600,52 +568,34 @@ class SearchAgent:
         self.controller = controller if controller is not None else SearchController()
         self.world = world
         self._socket = np.array(world.socket_position, dtype=np.float64)
-        self._socket_floats = tuple(self._socket.tolist())
-        self._steps: tuple | None = None
+        # The step kernel's outputs (pbdpomdp.policy._agent_step), reused every step.
+        self._b, self._belief_out = np.zeros(4), np.zeros(8)
+        self._direction, self._command = np.zeros(3), np.zeros(3)
+        self._detail = np.zeros(1, dtype=np.int64)
 
-    def _step_functions(self) -> tuple:
-        """(predict, update, direction, command) of the current filter, policy and controller.
-
-        Their unvalidated per-step shortcuts where they have them (``act`` validates the observation
-        once), else the public methods; rebuilt when one of the three attributes is replaced.
-        """
-        filt, policy, controller = self.filter, self.policy, self.controller
-        steps = self._steps
-        if steps is None or steps[0] is not filt or steps[1] is not policy or steps[2] is not controller:
-            direction = _shortcut(policy, "direction", "_direction_unchecked")
-            if direction is None:
-                def direction(b: np.ndarray, current: np.ndarray) -> np.ndarray:
-                    return np.asarray(policy.direction(b.copy(), current.copy()), dtype=np.float64)
-            command = _shortcut(controller, "command", "_command_floats")
-            if command is None:
-                def command(direction: list, wrench: list, feature: int, position: list) -> np.ndarray:
-                    return controller.command(np.array(direction), np.array(wrench), feature, np.array(position))
-            predict = _shortcut(filt, "predict", "_predict_unchecked")
-            if predict is None:
-                public_predict = filt.predict
-
-                def predict(velocity: np.ndarray, dt: float) -> None:
-                    public_predict(velocity.copy(), dt)  # a copy: the observation's array is not handed out
-            steps = self._steps = (
-                filt, policy, controller,
-                predict,
-                _shortcut(filt, "update", "_update_unchecked") or filt.update,
-                _shortcut(filt, "belief", "_belief_floats"),
-                direction,
-                command,
-            )
-        return steps[3:]
+    def kernels(self) -> tuple | None:
+        """The filter's, policy's and controller's kernels when each has one (their ``kernel()`` is not
+        None), else None: then :meth:`act` calls their Python methods. The one rule of which agents run
+        in a kernel (docs/architecture.md, "The kernel rule")."""
+        parts = []
+        for component in (self.filter, self.policy, self.controller):
+            kernel = getattr(component, "kernel", None)
+            part = kernel() if callable(kernel) else None
+            if part is None:
+                return None
+            parts.append(part)
+        return tuple(parts)
 
     @property
     def belief_(self) -> Any:
         """The filter's belief after the last :meth:`act` (built when first asked for)."""
         belief = self.__dict__.get("_belief")
         if belief is None:
-            parts = self.__dict__.get("_belief_parts")
-            if parts is None:
+            snapshot = self.__dict__.get("_belief_snapshot")
+            if snapshot is None:
                 raise AttributeError("'SearchAgent' object has no attribute 'belief_' (act() not called yet)")
-            filt, parts = parts
-            belief = self._belief = filt._belief_from(parts)
+            filt, out, cache = snapshot
+            belief = self._belief = filt.belief_of(out, cache)
         return belief
 
     def reset(self, prior: Any, rng: np.random.Generator) -> None:
@@ -661,6 +611,21 @@ class SearchAgent:
         self._current = np.zeros(3)
         self._last_time: float | None = None
         self.steps_ = 0
+        self.__dict__.pop("_belief_snapshot", None)
+        self._belief = None
+
+    def _time_step(self, observation: Mapping[str, Any]) -> float | None:
+        """dt (s) since the last observation (``config.dt`` without times; None for the first one)."""
+        time = observation.get("time")
+        if self._last_time is None:
+            dt = None if time is not None else self.controller.config.dt
+        else:
+            dt = float(time) - self._last_time if time is not None else self.controller.config.dt
+            if not (dt > 0 and math.isfinite(dt)):
+                raise ValueError(f'observation["time"] must increase (finitely) between steps, got dt = {dt!r}')
+        if time is not None:
+            self._last_time = float(time)
+        return dt
 
     def act(self, observation: Mapping[str, Any]) -> np.ndarray:
         """Update the belief with ``observation`` and return the (3,) velocity command, m/s.
@@ -673,45 +638,64 @@ class SearchAgent:
         for key in ("velocity", "feature", "wrench"):
             if key not in observation:
                 raise ValueError(f"observation has no {key!r} entry")
-        # The observation is validated here, once; the filter, policy and controller are then called
-        # through their unvalidated shortcuts (same results as their public methods).
-        velocity = observation["velocity"]
-        if not (type(velocity) is np.ndarray and velocity.dtype == np.float64 and velocity.shape == (3,)
-                and _all_finite(velocity.tolist())):
-            velocity = _check_vector(velocity, 3, 'observation["velocity"]')
-        wrench = _floats(observation["wrench"], 6, 'observation["wrench"]')
-        feature = observation["feature"]
-        if not (type(feature) is int and 0 <= feature <= 31):
-            feature = _check_feature(int(feature), 'observation["feature"]')
-        predict, update, belief_floats, policy_direction, command = self._step_functions()
-        time = observation.get("time")
-        if self._last_time is None:
-            dt = None if time is not None else self.controller.config.dt
+        velocity = _check_vector(observation["velocity"], 3, 'observation["velocity"]')
+        wrench = _check_vector(observation["wrench"], 6, 'observation["wrench"]')
+        feature = _check_feature(observation["feature"], 'observation["feature"]')
+        dt = self._time_step(observation)
+        kernels = self.kernels()
+        if kernels is None:
+            command = self._act_python(velocity, wrench, feature, dt)
         else:
-            dt = float(time) - self._last_time if time is not None else self.controller.config.dt
-            if not (dt > 0 and math.isfinite(dt)):
-                raise ValueError(f'observation["time"] must increase (finitely) between steps, got dt = {dt!r}')
-        if time is not None:
-            self._last_time = float(time)
+            command = self._act_kernel(kernels, velocity, wrench, feature, dt)
+        self.steps_ += 1
+        return command
+
+    def _act_kernel(self, kernels: tuple, velocity: np.ndarray, wrench: np.ndarray, feature: int,
+                    dt: float | None) -> np.ndarray:
+        (filt, noise_per_metre), policy, (cparams, cstate) = kernels
+        normal = self.policy._require_rng().standard_normal(3) if policy.normals else _ZERO3
+        phase = AS.PHASE_START
+        while True:
+            status = AS.step(phase, filt, noise_per_metre, velocity, -1.0 if dt is None else dt, feature, wrench,
+                             self._socket, policy.kind, policy.params, policy.state, policy.perturbation, normal,
+                             policy.gmm or _NO_GMM, cparams, cstate, self._b, self._belief_out, self._current,
+                             self._direction, self._command, self._detail)
+            if status == AS.DONE:
+                break
+            phase = self.resume(status, feature)
+        self._belief_snapshot = (self.filter, self._belief_out.copy(), self.filter._cache.copy())
+        self._belief = None
+        self.socket_belief_ = self._b.copy()
+        self.direction_ = self._direction.copy()
+        return self._command.copy()
+
+    def resume(self, status: int, feature: int) -> int:
+        """Do in Python what the step kernel returned ``status`` for; the phase to resume it at (also the
+        hook of the studies' fused rollout). ValueError for an ERROR."""
+        if status == AS.NEED_TABLE:
+            self.filter._fill_table(feature)
+            return AS.PHASE_UPDATE
+        if status == AS.RECOVER:
+            self.filter.recover(feature)
+            return AS.PHASE_BELIEF
+        if status == AS.DIRECTION:
+            policy = self.policy
+            self._direction[:] = policy._direction_after(int(self._detail[0]), self._current, policy._kernel_state(),
+                                                         self._direction)
+            return AS.PHASE_COMMAND
+        raise ValueError(AS.MESSAGES[int(self._detail[0])])
+
+    def _act_python(self, velocity: np.ndarray, wrench: np.ndarray, feature: int, dt: float | None) -> np.ndarray:
+        """:meth:`act` through the components' public methods (one of them has no kernel)."""
         if dt is not None:
-            predict(velocity, dt)
-        update(feature)
-        if belief_floats is not None:
-            x, y, z, entropy, parts = belief_floats()
-            self._belief_parts = (self.filter, parts)
-            self._belief = None  # built from the parts when belief_ is read
-        else:
-            self._belief = belief = self.filter.belief()
-            x, y, z = belief.map_position.tolist()
-            entropy = belief.entropy
-        sx, sy, sz = self._socket_floats
-        position = [x - sx, y - sy, z - sz]
-        self.socket_belief_ = b = np.array([*position, entropy])
-        direction = policy_direction(b, self._current)
-        values = direction.tolist() if direction.shape == (3,) else None
-        if values is None or not _all_finite(values):
+            self.filter.predict(velocity, dt)
+        self.filter.update(feature)
+        self._belief = belief = self.filter.belief()
+        position = belief.map_position - self._socket
+        self.socket_belief_ = b = np.array([*position, belief.entropy])
+        direction = np.asarray(self.policy.direction(b.copy(), self._current.copy()), dtype=np.float64)
+        if direction.shape != (3,) or not np.all(np.isfinite(direction)):
             raise ValueError(f"direction must be a finite (3,) vector, got {direction!r}")
         self.direction_ = direction
-        self._current = direction
-        self.steps_ += 1
-        return command(values, wrench, feature, position)
+        self._current[:] = direction
+        return np.asarray(self.controller.command(direction, wrench, feature, position), dtype=np.float64)

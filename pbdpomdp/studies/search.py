@@ -20,7 +20,7 @@ from pbdpomdp.envs.search import START_REGION, SearchConfig, SearchEnv
 from pbdpomdp.estimation import ACTIVE_THRESHOLD, Grid, PointMassFilter
 from pbdpomdp.estimation.priors import uniform_with_mode
 from pbdpomdp.policy.control import ControllerConfig, SearchAgent, SearchController
-from pbdpomdp.studies import _fast_rollout
+from pbdpomdp.studies import _search_loop
 from pbdpomdp.studies.runner import Runner, Task
 from pbdpomdp.world import Box, ContactFeature, World
 
@@ -157,9 +157,9 @@ def search_workspace(grid: Grid) -> tuple[tuple[float, ...], tuple[float, ...]]:
 def search_rollout(params: dict, rng: np.random.Generator) -> dict:
     """One search: ``params`` holds "policy" (a Policy), "condition" and "settings"; JSON-able result.
 
-    The studies' configurations run in one compiled loop (:mod:`pbdpomdp.studies._fast_rollout`, the
-    same floats); ``params["fast"] = False``, or a filter, policy or controller it does not take, runs
-    the Python loop below (the reference).
+    When the world, filter, policy and controller each have a step kernel (the kernel rule) the steps
+    run in one compiled loop composed of those kernels (:mod:`pbdpomdp.studies._search_loop`);
+    ``params["fast"] = False`` runs the Python loop below (``env.step(agent.act(...))``).
     """
     condition: Condition = params["condition"]
     settings: RolloutSettings = params["settings"]
@@ -177,9 +177,10 @@ def search_rollout(params: dict, rng: np.random.Generator) -> dict:
     agent = SearchAgent(filt, policy, controller, world)
     agent.reset(condition.prior_on(grid), agent_rng)
     step = env.reset()
-    if params.get("fast", True) and _fast_rollout.supports(env, agent):
-        # The same loop compiled (the same floats); params["fast"] = False runs the one below.
-        return _fast_rollout.run(env, agent, step, settings.path_stride, _RECORDED if params.get("record") else None)
+    if params.get("fast", True):  # the same loop compiled from the components' kernels
+        result = _search_loop.run(env, agent, step, settings.path_stride, _RECORDED if params.get("record") else None)
+        if result is not None:
+            return result
     last = np.array(step.observation["true_position"])
     path = [last.tolist()]
     distance, first_contact, steps = 0.0, None, 0

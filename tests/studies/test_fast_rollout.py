@@ -1,4 +1,4 @@
-"""The fused rollout loop (pbdpomdp.studies._fast_rollout) against search_rollout's Python loop, float for float.
+"""The compiled rollout loop (pbdpomdp.studies._search_loop) against search_rollout's Python loop, float for float.
 
 ``search_rollout(params, rng)`` takes the compiled loop for the studies' configurations and the
 Python loop with ``params["fast"] = False`` (the reference). Every float of every result must be equal
@@ -19,10 +19,10 @@ from pbdpomdp.estimation import ACTIVE_THRESHOLD, PointMassFilter
 from pbdpomdp.estimation.models import MotionModel
 from pbdpomdp.policy.baselines import GreedyPolicy, make_policy
 from pbdpomdp.policy.control import ControllerConfig, SearchAgent, SearchController
-from pbdpomdp.studies import _fast_rollout, exp1, exp2
+from pbdpomdp.studies import _search_loop, exp1, exp2
 from pbdpomdp.studies.search import Condition, RolloutSettings, search_grid, search_rollout, start
 from pbdpomdp.world import World
-from tests.policy.test_rollout_fast_path import toy_gmm
+from tests.policy.test_rollout_fast_path import toy_gmm  # noqa: E402
 
 SETTINGS = RolloutSettings(max_steps=1500)
 
@@ -69,15 +69,10 @@ def captured(monkeypatch):
 def state(env, agent) -> dict:
     """What a rollout leaves in its objects (the floats a further step would start from)."""
     filt, policy = agent.filter, agent.policy
-    cached = filt._cached
     out = {
-        "pdf": filt._pdf.copy(), "buffer": filt._buffer.copy(), "bbox": filt.bbox_.copy(),
-        "offset": filt._offset.copy(),
-        "pressed": filt._pressed.copy(), "pending": filt._pending, "travel": filt._travel,
-        "last_feature": filt._last_feature, "dropped": filt.dropped_mass_, "last_dropped": filt.last_dropped_,
-        "log_evidence": filt.log_evidence_, "recoveries": filt.recoveries_,
-        "cached": None if cached is None else [cached.map_position.copy(), cached.entropy, cached.mean.copy(),
-                                               cached.covariance.copy()],
+        "pdfs": filt._pdfs.copy(), "bbox": filt.bbox_.copy(), "offset": filt._offset.copy(),
+        "pressed": filt._pressed.copy(), "scalars": filt._scal.copy(), "flags": filt._flags.copy(),
+        "cache": filt._cache.copy(), "recoveries": filt.recoveries_,
         "belief": agent.belief_.as_vector(), "belief_mean": agent.belief_.mean.copy(),
         "belief_covariance": agent.belief_.covariance.copy(), "direction": agent.direction_.copy(),
         "current": agent._current.copy(), "socket_belief": agent.socket_belief_.copy(), "agent_steps": agent.steps_,
@@ -171,33 +166,65 @@ def agent_for(policy, filt=None, controller=None):
 
 
 class StubbornGreedy(GreedyPolicy):
-    pass
+    """A Greedy with a direction of its own: no longer described by Greedy's kernel."""
+
+    def _direction(self, b, current):
+        return super()._direction(b, current)
 
 
 class NoisyMotion(MotionModel):
-    pass
+    """A motion model whose variance is not q·distance (no kernel form)."""
+
+    def variance(self, displacement):
+        return 2.0 * super().variance(displacement)
 
 
-def test_what_it_does_not_take_goes_the_python_way(captured, monkeypatch):
+def test_the_kernel_rule_decides_which_loop_runs(captured, monkeypatch):
     world = World(socket="A")
     env, agent = agent_for(make_policy("greedy"))
-    assert not _fast_rollout.supports(env, agent)  # a world not reset
+    assert env.kernel() is None  # a world not reset
     env.reset()
-    assert _fast_rollout.supports(env, agent)
-    comply = SearchController(ControllerConfig(over_limit="comply"))
-    for env, agent in (agent_for(make_policy("random")), agent_for(StubbornGreedy()),
-                       agent_for(make_policy("greedy"), PointMassFilter(world, search_grid(), entropy="exact")),
-                       agent_for(make_policy("greedy"), PointMassFilter(world, search_grid(), motion=NoisyMotion())),
+    assert env.kernel() is not None and agent.kernels() is not None
+    # Every option of the filter and the controller is in their kernels: these run compiled.
+    comply = SearchController(ControllerConfig(over_limit="comply", tangent_floor=0.3, lift_priority=True))
+    for env, agent in (agent_for(make_policy("greedy"), PointMassFilter(world, search_grid(), entropy="exact")),
                        agent_for(make_policy("greedy"), controller=comply)):
-        env.reset()
-        assert not _fast_rollout.supports(env, agent)
+        assert agent.kernels() is not None
+    for env, agent in (agent_for(make_policy("random")), agent_for(StubbornGreedy()),
+                       agent_for(make_policy("greedy"), PointMassFilter(world, search_grid(), motion=NoisyMotion()))):
+        assert agent.kernels() is None
     calls = []
-    monkeypatch.setattr(_fast_rollout, "run", lambda *args: calls.append(args) or pytest.fail("fast path taken"))
+    monkeypatch.setattr(_search_loop, "steps", lambda *args: calls.append(args) or pytest.fail("compiled loop taken"))
     for policy in (make_policy("random"), StubbornGreedy()):
         result = search_rollout({"policy": policy, "condition": EXP1[0], "settings": RolloutSettings(max_steps=200)},
                                 np.random.default_rng(0))
         assert result["steps"] == 200
     assert not calls
+
+
+def test_options_outside_the_studies_defaults_agree_too(captured):
+    """The exact entropy and the complying controller, through both loops (the same kernels)."""
+    world = World(socket="A")
+    for filt, controller in ((PointMassFilter(world, search_grid(), entropy="exact", active_threshold=ACTIVE_THRESHOLD),
+                              None),
+                             (None, SearchController(ControllerConfig(over_limit="comply", tangent_floor=0.3,
+                                                                      lift_priority=True, force_limit=3.5)))):
+        outcomes = []
+        for fast in (True, False):
+            env, agent = agent_for(make_policy("greedy"), filt, controller)
+            step = env.reset(start=np.array(EXP1[0].start))
+            if fast:
+                outcomes.append(_search_loop.run(env, agent, step, 10, None))
+            else:
+                steps = 0
+                while not step.last():
+                    step = env.step(agent.act(step.observation))
+                    steps += 1
+                outcomes.append({"steps": steps, "final": env._state[0:3].tolist(),
+                                 "belief": agent.belief_.as_vector().tolist()})
+        fast, python = outcomes
+        assert fast["steps"] == python["steps"] > 100
+        assert fast["path"][-1] == python["final"] and fast["final_belief"] == python["belief"]
 
 
 def test_an_observation_the_agent_rejects_raises_as_it_does():
@@ -207,19 +234,4 @@ def test_an_observation_the_agent_rejects_raises_as_it_does():
     with pytest.raises(ValueError, match="finite"):
         agent.act(step.observation | {"velocity": env._out[6:9].copy()})
     with pytest.raises(ValueError, match="finite"):
-        _fast_rollout.run(env, agent, step, 10, None)
-
-
-def test_a_kernel_whose_result_changed_is_not_called(monkeypatch):
-    from numba import types
-
-    from pbdpomdp.studies import _rollout_kernels as R
-
-    env, agent = agent_for(make_policy("greedy"))
-    env.reset()
-    filt = agent.filter
-    args = (filt._pdf, filt.bbox_, 1e-9)
-    assert R.native_address(R.A_MAP_INDEX, args) > 0
-    monkeypatch.setattr(R, "RESULTS", (*R.RESULTS[:R.A_MAP_INDEX], types.float64, *R.RESULTS[R.A_MAP_INDEX + 1:]))
-    with pytest.raises(RuntimeError, match="map_index now returns"):
-        R.native_address(R.A_MAP_INDEX, args)
+        _search_loop.run(env, agent, step, 10, None)
