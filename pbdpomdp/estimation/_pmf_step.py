@@ -317,6 +317,43 @@ def belief(state, model, params, out):
     return BELIEF_OK
 
 
+# -- replay --------------------------------------------------------------------------------------
+REPLAY_PREDICT, REPLAY_UPDATE, REPLAY_BELIEF = 0, 1, 2
+
+
+@njit(cache=True)
+def replay(state, model, params, noise_per_metre, velocity, dt, features, out, cursor):
+    """The filter over a recorded demonstration: per sample t, predict by ``velocity[t]`` (N, 3) m/s
+    over ``dt[t]`` (N,) s (noise q = ``noise_per_metre`` m²/m), update with ``features[t]`` (N,) and the
+    belief b_t = [x̂^MAP, H] into ``out[t]`` (N, 4), from ``cursor`` = [t, phase] (updated in place).
+
+    Returns BELIEF_OK at the end, or where Python is needed: NEED_TABLE (fill the table of
+    ``features[t]``, resume at REPLAY_UPDATE), UNEXPLAINED (recover, resume at REPLAY_BELIEF), or the
+    belief's NO_MASS / NOT_POSITIVE_DEFINITE offset by 10.
+    """
+    b = np.empty(8)
+    n = features.shape[0]
+    while cursor[0] < n:
+        t = cursor[0]
+        if cursor[1] == REPLAY_PREDICT:
+            dx, dy, dz = velocity[t, 0] * dt[t], velocity[t, 1] * dt[t], velocity[t, 2] * dt[t]
+            predict(state, model, params, dx, dy, dz, noise_per_metre * math.sqrt(dx * dx + dy * dy + dz * dz))
+            cursor[1] = REPLAY_UPDATE
+        if cursor[1] == REPLAY_UPDATE:
+            status = update(state, model, params, features[t])
+            if status == NEED_TABLE or status == UNEXPLAINED:
+                return status
+            cursor[1] = REPLAY_BELIEF
+        status = belief(state, model, params, b)
+        if status != BELIEF_OK:
+            return 10 + status
+        for a in range(4):
+            out[t, a] = b[a]
+        cursor[0] = t + 1
+        cursor[1] = REPLAY_PREDICT
+    return BELIEF_OK
+
+
 # -- NumPy twins (tests) ---------------------------------------------------------------------------
 def _changed_numpy(flags, pressed):
     flags[CACHE_VALID] = 0
@@ -443,7 +480,10 @@ def belief_numpy(state, model, params, out):
             return NO_MASS
         cache[C_MAP:C_MAP + 3] = model[5] + (np.asarray(index) + 0.5) * res
         cache[C_MEAN:C_MEAN + 3] = mean
-        cache[C_COV:C_COV + 9] = (cov + res**2 / 12.0 * np.eye(3)).ravel()
+        sigma = cov + res**2 / 12.0 * np.eye(3)
+        cache[C_COV:C_COV + 9] = sigma.ravel()
+        minors = sum(np.linalg.det(sigma[np.ix_(pair, pair)]) for pair in ((0, 1), (0, 2), (1, 2)))
+        cache[C_COEF:C_COEF + 3] = np.linalg.det(sigma), minors, np.trace(sigma)  # det(Σ + v I)'s coefficients
         cache[C_EXACT] = (-plogp / total + np.log(total) + params[LOG_CELL_VOLUME]) if exact else 0.0
         flags[CACHE_VALID] = 1
     variance = scal[PENDING] * res**2

@@ -223,19 +223,6 @@ class Grid:
         return hash(repr(self.to_json()))
 
 
-def shortcut(obj: object, public: str, private: str):
-    """``obj.<private>`` when the class that defines ``obj.<public>`` also defines it, else None.
-
-    The per-step shortcuts (a filter's ``_predict_unchecked``, a policy's ``_direction_unchecked``, ...)
-    skip the validation of the public method they stand for; a subclass that overrides the public
-    method without its shortcut is called through the public method.
-    """
-    for klass in type(obj).__mro__:
-        if public in vars(klass):
-            return getattr(obj, private) if private in vars(klass) else None
-    return None
-
-
 def check_velocity(velocity: np.ndarray) -> np.ndarray:
     """Validated copy of a velocity (3,) in m/s; ValueError naming ``velocity`` otherwise."""
     array = np.array(velocity, dtype=float)

@@ -229,6 +229,38 @@ class PointMassFilter:
         covariance = cache[S.C_COV:S.C_COV + 9].reshape(3, 3) + variance * np.eye(3)
         return Belief._trusted(out[0:3].copy(), float(out[3]), cache[S.C_MEAN:S.C_MEAN + 3] + displacement, covariance)
 
+    def replay(self, velocity: np.ndarray, dt: np.ndarray, features: np.ndarray) -> np.ndarray | None:
+        """Beliefs (N, 4) [x̂^MAP, H] of the filter run over a recording — per sample predict(velocity[t]
+        (N, 3) m/s, dt[t] (N,) s), update(features[t] (N,)), belief() — in one kernel loop
+        (:func:`~pbdpomdp.estimation._pmf_step.replay`); None when the filter has no kernel (the caller
+        then calls the methods). Inputs are validated as the methods would."""
+        kernel = self.kernel()
+        if kernel is None:
+            return None
+        velocity = np.ascontiguousarray(velocity, dtype=np.float64)
+        dt = np.ascontiguousarray(dt, dtype=np.float64)
+        features = np.ascontiguousarray(features, dtype=np.int64)
+        n = len(features)
+        if velocity.shape != (n, 3) or dt.shape != (n,) or not (np.all(np.isfinite(velocity)) and np.all(np.isfinite(dt))):
+            raise ValueError(f"replay needs finite velocity (N, 3) and dt (N,) for N = {n} features")
+        if np.any(dt < 0) or np.any((features < 0) | (features > 31)):
+            raise ValueError("replay needs dt >= 0 and feature codes in 0..31")
+        (state, model, params), noise = kernel
+        out, cursor = np.empty((n, 4)), np.zeros(2, dtype=np.int64)
+        while True:
+            status = S.replay(state, model, params, noise, velocity, dt, features, out, cursor)
+            if status == S.BELIEF_OK:
+                return out
+            feature = int(features[cursor[0]])
+            if status == S.NEED_TABLE:
+                self._fill_table(feature)
+            elif status == S.UNEXPLAINED:
+                self.recover(feature)
+                cursor[1] = S.REPLAY_BELIEF
+            else:
+                raise ValueError("pdf has no mass to compress" if status - 10 == S.NO_MASS
+                                 else "covariance must be positive definite")
+
     # -- the kernels' view --------------------------------------------------------------------
     def kernel(self) -> tuple[tuple, float] | None:
         """((state, model, params), q): the arguments of the step kernels of

@@ -47,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from pbdpomdp.estimation.base import Filter, shortcut
+from pbdpomdp.estimation.base import Filter
 from pbdpomdp.world import Box
 
 __all__ = ["Demonstration", "DemoSet", "DEFAULT_PRIOR", "FORMAT_NAME", "FORMAT_VERSION"]
@@ -240,31 +240,17 @@ class Demonstration:
             raise ValueError(f"filter must implement the Filter protocol, got {type(filter).__name__}")
         filter.reset(DEFAULT_PRIOR if prior is None else prior, np.random.default_rng(0) if rng is None else rng)
         intervals = self.intervals()
-        steps = _replay_shortcuts(filter)
-        if steps is not None and np.all(np.isfinite(intervals)):
-            # The filter's unvalidated per-step path: what its public methods check holds here (finite
-            # velocities and codes 0..31 by construction, finite intervals >= 0: checked above).
-            predict, update, belief_floats = steps
-            rows = []
-            for velocity, dt, feature in zip(self.velocity, intervals.tolist(), self.feature.tolist()):
-                predict(velocity, dt)
-                update(feature)
-                rows.append(belief_floats()[:4])
-            return replace(self, belief=np.array(rows, dtype=float).reshape(len(self), 4))
+        replay = getattr(filter, "replay", None)
+        if callable(replay) and np.all(np.isfinite(intervals)):
+            beliefs = replay(self.velocity, intervals, self.feature)  # the filter's own kernel loop, if any
+            if beliefs is not None:
+                return replace(self, belief=np.asarray(beliefs, dtype=float).reshape(len(self), 4))
         beliefs = np.empty((len(self), 4))
         for t, (velocity, dt, feature) in enumerate(zip(self.velocity, intervals, self.feature)):
             filter.predict(velocity, float(dt))
             filter.update(int(feature))
             beliefs[t] = filter.belief().as_vector()
         return replace(self, belief=beliefs)
-
-
-def _replay_shortcuts(filter: Filter) -> tuple | None:
-    """(predict, update, belief floats) shortcuts of ``filter`` (see :func:`~pbdpomdp.estimation.base.shortcut`),
-    or None when it lacks one of them."""
-    steps = (shortcut(filter, "predict", "_predict_unchecked"), shortcut(filter, "update", "_update_unchecked"),
-             shortcut(filter, "belief", "_belief_floats"))
-    return None if None in steps else steps
 
 
 _PARALLEL_REPLAY_SAMPLES = 100_000

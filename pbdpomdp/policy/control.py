@@ -43,12 +43,13 @@ the limit instead of stopping; ``tangent_floor`` > 0 lets the speed nu apply to 
 on a surface (``nu t / max(||t||, floor)``), x being force-controlled there; ``lift_priority``
 keeps the regulation toward 3 N from cancelling the lift while an edge is climbed.
 
-**Per-step cost.** ``SearchAgent.act`` validates the observation once (a float64 array of the right
-shape without a copy) and then calls the filter, the policy and the controller through private
-shortcuts that skip re-validating (the same results as their public methods); the filter's belief
-vector comes as floats and the :class:`~pbdpomdp.estimation.base.Belief` snapshot ``belief_`` is
-built only when read; the GMM direction (conditional, Eq. 4.5.2 and 4.5.3) is one numba kernel call
-(:mod:`pbdpomdp.policy._kernels`) and the controller works on floats.
+**One implementation of each step.** The law above is the numba kernel
+:func:`pbdpomdp.policy._control_kernels.command` (every ``ControllerConfig`` option), which
+:meth:`SearchController.command` calls. ``SearchAgent.act`` validates the observation once and, when
+the filter, the policy and the controller each have a kernel (their ``kernel()``), runs the agent's
+step kernel :func:`pbdpomdp.policy._agent_step.step` — the same kernels composed, also run by the
+studies' compiled rollout loop — else calls their Python methods (docs/architecture.md, "The kernel
+rule"). The :class:`~pbdpomdp.estimation.base.Belief` snapshot ``belief_`` is built only when read.
 """
 from __future__ import annotations
 
@@ -409,7 +410,7 @@ class GMMPolicy(BasePolicy):
                             gmm=(*state.parameters, state.weights, state.means, state.alpha))
 
     def _direction_after(self, status: int, current: np.ndarray, state: "_GMRKernelState", out: np.ndarray) -> np.ndarray:
-        """The rest of :meth:`_direction_unchecked` when ``gmr_direction`` returned ``status`` (not done)
+        """The rest of :meth:`_direction` when ``gmr_direction`` returned ``status`` (not done)
         for ``current`` (3,), with the conditional in ``state``'s buffers and ``out`` (3,) its output
         buffer: a new mode drawn with the generator, or a fallback. Also the hook of the studies' fused
         rollout loop, which runs the kernel itself (through :mod:`pbdpomdp.policy._agent_step`)."""
@@ -640,7 +641,9 @@ class SearchAgent:
                 raise ValueError(f"observation has no {key!r} entry")
         velocity = _check_vector(observation["velocity"], 3, 'observation["velocity"]')
         wrench = _check_vector(observation["wrench"], 6, 'observation["wrench"]')
-        feature = _check_feature(observation["feature"], 'observation["feature"]')
+        feature = observation["feature"]
+        if not (type(feature) is int and 0 <= feature <= 31):
+            feature = _check_feature(int(feature), 'observation["feature"]')
         dt = self._time_step(observation)
         kernels = self.kernels()
         if kernels is None:

@@ -1,5 +1,5 @@
-"""SearchAgent.act's input fast paths and its lazily built ``belief_``: the same results as the
-validating path they skip, the same errors on bad observations."""
+"""SearchAgent.act's step kernel and its lazily built ``belief_``: the same results as the public
+methods, the same errors on bad observations."""
 import numpy as np
 import pytest
 
@@ -14,7 +14,7 @@ PRIOR = Box((0.0, 0.1, 0.05), (0.05, 0.2, 0.15))
 
 
 class PublicBelief(PointMassFilter):
-    """A PMF that overrides belief() (so the agent cannot use the _belief_floats shortcut)."""
+    """A PMF that overrides belief() (so it has no kernel: the agent calls its methods)."""
 
     def belief(self):
         return super().belief()
@@ -103,67 +103,3 @@ def test_bad_observations_are_refused_as_before(key, value, match):
     a.act(obs)
     with pytest.raises(ValueError, match=match):
         a.act({**obs, key: value, "time": obs["time"] + 0.01})
-
-
-def _generic_direction(policy, b, current):
-    """BasePolicy._direction_unchecked as it was: numpy dot products and division."""
-    import math
-
-    norm = math.sqrt(current.dot(current))
-    out = np.asarray(policy._direction(b.copy(), current / norm if norm != 0.0 else None), dtype=np.float64)
-    return out / math.sqrt(out.dot(out))
-
-
-def _edge_beliefs(rng, n):
-    rows = [rng.normal(0, 1, (n, 4)) * rng.choice([1e-14, 1e-13, 1e-12, 1e-6, 0.01, 0.3, 10.0], (n, 1))]
-    special = np.array([[0.0, 0.0, 0.0, -5.0], [-0.0, 0.0, -0.0, 1.0], [1e-12, 0.0, 0.0, 0.0],
-                        [0.0, -1e-12, 0.0, 0.0], [5e-13, 5e-13, 5e-13, 0.0], [0.1, -0.0, 0.0, -9.0],
-                        [1e-300, 0.0, 0.0, 0.0], [3.0, 4.0, 0.0, 0.0]])
-    return np.concatenate(rows + [special])
-
-
-@pytest.mark.parametrize("name", ["greedy", "spiral", "noisy-greedy", "random"])
-def test_policy_direction_shortcuts_are_the_numpy_path(name):
-    from pbdpomdp.policy.baselines import GreedyPolicy
-
-    class OwnGreedy(GreedyPolicy):  # a subclass with its own direction goes the generic way
-        def _direction(self, b, current):
-            return np.array([b[1], -b[0], 0.5])
-
-    rng = np.random.default_rng(13)
-    policies = [make_policy(name), make_policy(name)]
-    if name == "greedy":
-        policies = [OwnGreedy(), OwnGreedy()] + policies
-    for fast, slow in zip(policies[0::2], policies[1::2]):
-        fast.reset(np.random.default_rng(1))
-        slow.reset(np.random.default_rng(1))
-        current = np.zeros(3)
-        for b in _edge_beliefs(rng, 3000):
-            got = fast._direction_unchecked(b, current)
-            want = _generic_direction(slow, b, current)
-            assert got.dtype == want.dtype and got.shape == want.shape == (3,)
-            assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want)), b
-            if name in ("greedy", "spiral"):  # deterministic: the public method gives it too
-                assert np.array_equal(fast.direction(b, current), want)
-                slow.direction(b, current)  # (keeps the spiral's phase in step)
-            current = got
-        assert getattr(fast, "phase_", "spiral") == getattr(slow, "phase_", "spiral") == "spiral"
-
-
-def test_a_zero_or_odd_direction_is_normalised_by_numpy_as_before():
-    from pbdpomdp.policy.base import BasePolicy
-
-    class Returns(BasePolicy):
-        def __init__(self, value):
-            self.value = value
-
-        def _direction(self, b, current):
-            return self.value
-
-    b = np.array([0.1, 0.2, 0.3, -1.0])
-    for value in (np.zeros(3), [3.0, 4.0, 0.0], np.array([1, 2, 2]), np.array([np.inf, 0.0, 0.0]),
-                  np.array([np.nan, 1.0, 0.0]), np.float32([1.0, 2.0, 3.0])):
-        with np.errstate(invalid="ignore", divide="ignore"):
-            got = Returns(value)._direction_unchecked(b, np.zeros(3))
-            want = _generic_direction(Returns(value), b, np.zeros(3))
-        assert got.dtype == want.dtype and np.array_equal(got, want, equal_nan=True)

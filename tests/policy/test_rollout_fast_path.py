@@ -1,9 +1,9 @@
-"""SearchAgent's per-step shortcuts: same rollouts as the public methods and as before they existed.
+"""SearchAgent's step kernel: the rollouts of the public methods, and of the code before it (pinned sums).
 
-``SearchAgent.act`` validates the observation once and then calls the filter, the policy and the
-controller through unvalidated shortcuts (``_predict_unchecked``, ``_update_unchecked``,
-``_direction_unchecked``, ``_command_floats``), and the GMM policy evaluates Eq. 4.5.1-4.5.3 in one
-kernel call. These tests pin that down on short rollouts in the search world.
+``SearchAgent.act`` validates the observation once and runs the agent's step kernel
+(:mod:`pbdpomdp.policy._agent_step`: the filter's, the policy's and the controller's kernels composed);
+the GMM policy evaluates Eq. 4.5.1-4.5.3 in one kernel call. These tests pin that down on short
+rollouts in the search world.
 """
 import numpy as np
 import pytest
@@ -131,10 +131,13 @@ def test_rollout_is_the_one_before_the_shortcuts(name):
 
 
 @pytest.mark.parametrize("name", ["gmm-switching", "greedy", "spiral"])
-def test_agent_shortcuts_give_the_public_methods_results_exactly(name):
+def test_agent_kernel_gives_the_public_methods_results(name):
+    """act() runs the agent's step kernel, the public methods call each component's kernel: the same
+    kernels, but the filter's fast-math reductions may round differently where a kernel is compiled
+    into another (the agent's step), so the last bits may differ."""
     fast, public = agent_rollout(POLICIES[name]()), public_rollout(POLICIES[name]())
     for key in fast:
-        np.testing.assert_array_equal(fast[key], public[key], err_msg=key)
+        np.testing.assert_allclose(fast[key], public[key], rtol=1e-12, atol=1e-12, err_msg=key)
     assert np.count_nonzero(fast["feature"]) > 0 or name.startswith("gmm")
 
 
