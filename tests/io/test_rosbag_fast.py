@@ -1,4 +1,4 @@
-"""The whole-stream message codec (:mod:`pbdpomdp.io._rosmsg`) and the parallel bag export/import.
+"""The whole-stream message codec (:mod:`pbdpomdp.io.rosbag.codec`) and the parallel bag export/import.
 
 No tolerance anywhere: the codec's bytes are rosbags' bytes, its floats are rosbags' floats bit for
 bit, and an import through it gives the Demonstration (every array ``==``, meta equal) that reading
@@ -16,7 +16,8 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
-from pbdpomdp.io import _rosmsg, rosbag
+from pbdpomdp.io import rosbag
+from pbdpomdp.io.rosbag import codec as _rosmsg
 from pbdpomdp.io.dataset import DemoSet
 from pbdpomdp.io.rosbag import BagError, ImportOptions, export_bag, export_bags, import_bags
 

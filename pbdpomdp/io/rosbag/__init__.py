@@ -44,7 +44,7 @@ Import (:func:`import_bag`, :func:`import_bags`), topics configurable (:class:`I
   them beside the demonstrations of the good files (:class:`ImportResult`).
 
 Speed: rosbags' writers and ``AnyReader`` hold the containers, but the geometry messages are not
-(de)serialised one object at a time: :mod:`pbdpomdp.io._rosmsg` builds a whole stream's bytes with
+(de)serialised one object at a time: :mod:`pbdpomdp.io.rosbag.codec` builds a whole stream's bytes with
 NumPy (the same bytes as rosbags' serialisers) and decodes a whole stream's raw messages at once when
 it can vouch for them (the bag defines the type with the known layout, every message is the first
 one's bytes but for its numbers, and rosbags reads the first and last to the same bits); anything else
@@ -70,7 +70,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from pbdpomdp.io import _rosmsg
+from pbdpomdp.io.rosbag import codec as _rosmsg
 from pbdpomdp.io.dataset import DEFAULT_PRIOR, DemoSet, Demonstration
 from pbdpomdp.world import feature_from_wrench
 
@@ -373,7 +373,7 @@ def _write_messages(writer, fmt: BagFormat, demo: Demonstration, *, twist: bool,
                     frame_id: str, start_position: np.ndarray | None) -> None:
     """Write the meta message and, per sample, the wrench, pose and (optionally) twist messages.
 
-    Each stream's messages are serialised at once by :func:`pbdpomdp.io._rosmsg.encode` (the same
+    Each stream's messages are serialised at once by :func:`pbdpomdp.io.rosbag.codec.encode` (the same
     bytes as rosbags' serialisers, which still write the one meta ``String``); the writer gets them
     in the same order as one by one: meta, then wrench, pose, twist of sample 0, of sample 1, ...
     """
@@ -608,8 +608,8 @@ def _decode_stream(reader: Any, fmt: BagFormat, topic: str, msgtype: str,
     """(stamps (N,) int64 ns, values (N, d) float64) of ``topic`` decoded at once, or None (read it slowly).
 
     Only when every connection of the topic has ``msgtype`` defined by the bag with the layout the
-    codec knows (:func:`pbdpomdp.io._rosmsg.layout_of`), the codec validates the raw messages
-    (:func:`pbdpomdp.io._rosmsg.decode`), and rosbags' reading of the first and the last message (by
+    codec knows (:func:`pbdpomdp.io.rosbag.codec.layout_of`), the codec validates the raw messages
+    (:func:`pbdpomdp.io.rosbag.codec.decode`), and rosbags' reading of the first and the last message (by
     the reference typestore, whose definition has the same layout) gives the same stamp and float bits.
     """
     expected = _rosmsg.layout(fmt, msgtype)
