@@ -16,8 +16,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
-from pbdpomdp.io import rosbag
-from pbdpomdp.io.rosbag import codec as _rosmsg
+from pbdpomdp.io.rosbag import _parallel, codec, read
 from pbdpomdp.io.dataset import DemoSet
 from pbdpomdp.io.rosbag import BagError, ImportOptions, export_bag, export_bags, import_bags
 
@@ -59,7 +58,7 @@ def _serializer(fmt):
 
 
 def _width(fmt, msgtype):
-    return sum(kind == "float64" for _, kind in _rosmsg.layout(fmt, msgtype))
+    return sum(kind == "float64" for _, kind in codec.layout(fmt, msgtype))
 
 
 def _numbers(fmt, msgtype, n=6, seed=0):
@@ -82,10 +81,10 @@ def _same_bits(a, b):
 def test_layouts_are_rosbags_definitions(fmt):
     store = get_typestore(STORES[fmt])
     for msgtype in TYPES:
-        assert _rosmsg.layout_of(store, msgtype) == _rosmsg.layout(fmt, msgtype), msgtype
-    assert _rosmsg.layout(fmt, "sensor_msgs/msg/Imu") is None
-    assert _rosmsg.layout_of(store, "sensor_msgs/msg/Imu") is None  # arrays: no fixed layout
-    assert _rosmsg.layout_of(store, "no_such/msg/Type") is None
+        assert codec.layout_of(store, msgtype) == codec.layout(fmt, msgtype), msgtype
+    assert codec.layout(fmt, "sensor_msgs/msg/Imu") is None
+    assert codec.layout_of(store, "sensor_msgs/msg/Imu") is None  # arrays: no fixed layout
+    assert codec.layout_of(store, "no_such/msg/Type") is None
 
 
 @pytest.mark.parametrize("fmt", ["ros1", "ros2"])
@@ -98,27 +97,27 @@ def test_encode_is_rosbags_serializer_and_decode_its_deserializer(fmt, msgtype):
     for k, frame in enumerate(FRAMES):
         for child in children:
             values, stamps = _numbers(fmt, msgtype, seed=k)
-            data, size = _rosmsg.encode(fmt, msgtype, values, stamps_ns=stamps, frame_id=frame, child_frame_id=child)
+            data, size = codec.encode(fmt, msgtype, values, stamps_ns=stamps, frame_id=frame, child_frame_id=child)
             assert len(data) == size * len(values)
             raws = [bytes(serialize(_message(fmt, msgtype, i, ns, v, frame, child), msgtype))
                     for i, (ns, v) in enumerate(zip(stamps.tolist(), values))]
             assert [data[i * size:(i + 1) * size] for i in range(len(raws))] == raws, (frame, child)
-            decoded_stamps, decoded = _rosmsg.decode(fmt, msgtype, raws)
+            decoded_stamps, decoded = codec.decode(fmt, msgtype, raws)
             assert decoded.dtype == np.float64 and decoded.flags.c_contiguous
-            assert _same_bits(decoded, [rosbag._values_of(deserialize(raw, msgtype), msgtype) for raw in raws])
+            assert _same_bits(decoded, [codec.values_of(deserialize(raw, msgtype), msgtype) for raw in raws])
             if msgtype == "geometry_msgs/msg/Wrench":
                 assert decoded_stamps is None
             else:
-                assert decoded_stamps.tolist() == [rosbag._stamp_ns(deserialize(raw, msgtype)) for raw in raws]
+                assert decoded_stamps.tolist() == [codec.stamp_ns(deserialize(raw, msgtype)) for raw in raws]
 
 
 def test_encode_rejects_what_rosbags_cannot_write():
     with pytest.raises(ValueError, match="int32"):
-        _rosmsg.encode("ros1", "geometry_msgs/msg/TwistStamped", np.zeros((1, 6)), stamps_ns=np.array([2**31 * 10**9]))
+        codec.encode("ros1", "geometry_msgs/msg/TwistStamped", np.zeros((1, 6)), stamps_ns=np.array([2**31 * 10**9]))
     with pytest.raises(ValueError, match=r"shape \(N, 7\)"):
-        _rosmsg.encode("ros2", "geometry_msgs/msg/PoseStamped", np.zeros((2, 6)), stamps_ns=np.zeros(2, dtype=np.int64))
+        codec.encode("ros2", "geometry_msgs/msg/PoseStamped", np.zeros((2, 6)), stamps_ns=np.zeros(2, dtype=np.int64))
     with pytest.raises(ValueError, match="no fixed layout"):
-        _rosmsg.encode("ros2", "std_msgs/msg/String", np.zeros((1, 1)))
+        codec.encode("ros2", "std_msgs/msg/String", np.zeros((1, 1)))
 
 
 @pytest.mark.parametrize("fmt", ["ros1", "ros2"])
@@ -132,21 +131,21 @@ def test_decode_refuses_what_it_cannot_vouch_for(fmt):
                 for i, (ns, v, f, c) in enumerate(zip(stamps.tolist(), values, frames, children))]
 
     good = raws()
-    assert _rosmsg.decode(fmt, msgtype, good) is not None
-    assert _rosmsg.decode(fmt, msgtype, []) is None
-    assert _rosmsg.decode(fmt, "sensor_msgs/msg/Imu", good) is None
-    assert _rosmsg.decode(fmt, msgtype, raws(frames=("wall",) * 5 + ("wal1",))) is None  # same size, other string
-    assert _rosmsg.decode(fmt, msgtype, raws(children=("plug",) * 5 + ("plugs",))) is None  # other size
-    assert _rosmsg.decode(fmt, msgtype, [raw + b"\x00" for raw in good]) is None  # not the layout's size
-    assert _rosmsg.decode(fmt, msgtype, [raw[:-8] for raw in good]) is None
-    assert _rosmsg.decode(fmt, msgtype, [good[0][:10]]) is None  # the string overruns the message
+    assert codec.decode(fmt, msgtype, good) is not None
+    assert codec.decode(fmt, msgtype, []) is None
+    assert codec.decode(fmt, "sensor_msgs/msg/Imu", good) is None
+    assert codec.decode(fmt, msgtype, raws(frames=("wall",) * 5 + ("wal1",))) is None  # same size, other string
+    assert codec.decode(fmt, msgtype, raws(children=("plug",) * 5 + ("plugs",))) is None  # other size
+    assert codec.decode(fmt, msgtype, [raw + b"\x00" for raw in good]) is None  # not the layout's size
+    assert codec.decode(fmt, msgtype, [raw[:-8] for raw in good]) is None
+    assert codec.decode(fmt, msgtype, [good[0][:10]]) is None  # the string overruns the message
     if fmt == "ros2":
         big = get_typestore(STORES[fmt]).serialize_cdr(_message(fmt, msgtype, 0, 5, values[0], "wall", "plug"), msgtype,
                                                         little_endian=False)
-        assert _rosmsg.decode(fmt, msgtype, [bytes(big)]) is None
+        assert codec.decode(fmt, msgtype, [bytes(big)]) is None
         padded = bytearray(good[3])
         padded[4 + 8 + 4 + 5] = 1  # a padding byte after "wall\0" that rosbags would ignore
-        assert _rosmsg.decode(fmt, msgtype, good[:3] + [bytes(padded)] + good[4:]) is None
+        assert codec.decode(fmt, msgtype, good[:3] + [bytes(padded)] + good[4:]) is None
 
 
 # -- import: the fast path against reading every message with rosbags ----------------------------
@@ -156,7 +155,7 @@ def _same_import(path, options=None):
     outcomes = []
     for fast_decode in (True, False):
         try:
-            outcomes.append(rosbag._import_bag(path, options, fast_decode))
+            outcomes.append(read._import_bag(path, options, fast_decode))
         except BagError as error:
             outcomes.append(str(error))
     assert outcomes[0] == outcomes[1]
@@ -165,10 +164,10 @@ def _same_import(path, options=None):
 
 def _decodes(path, topic, msgtype):
     """Whether the fast path takes ``topic`` of the bag at ``path``."""
-    with AnyReader([path], default_typestore=rosbag._typestore("ros2")) as reader:
+    with AnyReader([path], default_typestore=codec.reference_typestore("ros2")) as reader:
         messages = list(reader.messages())
         fmt = "ros2" if reader.is2 else "ros1"
-        return rosbag._decode_stream(reader, fmt, topic, msgtype, messages) is not None
+        return codec.decode_stream(reader, fmt, topic, msgtype, messages) is not None
 
 
 @pytest.mark.parametrize("fmt, storage, name", [("ros1", "sqlite3", "t.bag"), ("ros2", "sqlite3", "t"), ("ros2", "mcap", "t")],
@@ -181,8 +180,8 @@ def test_our_bags_import_as_before_through_the_fast_path(tmp_path, fmt, storage,
         demo = _same_import(path)
         np.testing.assert_array_equal(demo.wrench, spinning.wrench)
         np.testing.assert_array_equal(demo.true_position, spinning.true_position)
-        topics = [(rosbag.WRENCH_TOPIC, rosbag.WRENCH_STAMPED), (rosbag.POSE_TOPIC, rosbag.POSE_STAMPED)]
-        topics += [(rosbag.TWIST_TOPIC, rosbag.TWIST_STAMPED)] if twist else []
+        topics = [(codec.WRENCH_TOPIC, codec.WRENCH_STAMPED), (codec.POSE_TOPIC, codec.POSE_STAMPED)]
+        topics += [(codec.TWIST_TOPIC, codec.TWIST_STAMPED)] if twist else []
         assert all(_decodes(path, topic, msgtype) for topic, msgtype in topics)
     reckoned = export_bag(spinning.replace(true_position=None), tmp_path / f"r{name}", format=fmt, storage=storage)
     _same_import(reckoned, ImportOptions(differentiate=True))
@@ -200,7 +199,7 @@ FOREIGN_CASES = {  # each format with each pose type (the import tests pair them
 def test_foreign_bags_import_as_before(tmp_path, fmt, storage, name, pose_type):
     path, _, _ = foreign_bag(tmp_path / name, fmt, storage, pose_type=pose_type)
     _same_import(path, FOREIGN)
-    assert _decodes(path, WRENCH, rosbag.WRENCH_STAMPED) and _decodes(path, POSE, f"geometry_msgs/msg/{pose_type}")
+    assert _decodes(path, WRENCH, codec.WRENCH_STAMPED) and _decodes(path, POSE, f"geometry_msgs/msg/{pose_type}")
     if fmt == "ros1":  # NaN samples are dropped after decoding, whatever the format
         nan, _, _ = foreign_bag(tmp_path / f"nan{name}", fmt, storage, pose_type=pose_type, nan_wrench=(3, 300), nan_pose=(7,))
         assert _same_import(nan, FOREIGN).meta["import"]["dropped_nan"] == {"wrench": 2, "pose": 1}
@@ -256,25 +255,25 @@ def test_other_layouts_and_irregular_streams_fall_back(tmp_path):
     ns = 1_000_000_000 + 10_000_000 * np.arange(50)
     path = tmp_path / "custom.bag"
     with Writer(path) as writer:
-        wrench_c = writer.add_connection(rosbag.WRENCH_TOPIC, rosbag.WRENCH_STAMPED, typestore=store)
-        twist_c = writer.add_connection(rosbag.TWIST_TOPIC, rosbag.TWIST_STAMPED, typestore=standard)
+        wrench_c = writer.add_connection(codec.WRENCH_TOPIC, codec.WRENCH_STAMPED, typestore=store)
+        twist_c = writer.add_connection(codec.TWIST_TOPIC, codec.TWIST_STAMPED, typestore=standard)
         for i, n in enumerate(ns.tolist()):
             sec, nsec = divmod(n, 10**9)
             header = t["std_msgs/msg/Header"](seq=i, stamp=t["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec), frame_id="ft")
             vec = t["geometry_msgs/msg/Vector3"]
-            message = t[rosbag.WRENCH_STAMPED](header=header, quality=0.5, wrench=t["geometry_msgs/msg/Wrench"](
+            message = t[codec.WRENCH_STAMPED](header=header, quality=0.5, wrench=t["geometry_msgs/msg/Wrench"](
                 force=vec(x=3.0 * (i > 30), y=0.1 * i, z=0.0), torque=vec(x=0.0, y=0.0, z=0.0)))
-            writer.write(wrench_c, n, store.serialize_ros1(message, rosbag.WRENCH_STAMPED))
+            writer.write(wrench_c, n, store.serialize_ros1(message, codec.WRENCH_STAMPED))
             header = s["std_msgs/msg/Header"](seq=i, stamp=s["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec),
                                               frame_id="mocap" if i % 2 else "map")  # frame ids of one length, changing
             twist = s["geometry_msgs/msg/Twist"](linear=s["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
                                                  angular=s["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0))
-            writer.write(twist_c, n, standard.serialize_ros1(s[rosbag.TWIST_STAMPED](header=header, twist=twist),
-                                                             rosbag.TWIST_STAMPED))
+            writer.write(twist_c, n, standard.serialize_ros1(s[codec.TWIST_STAMPED](header=header, twist=twist),
+                                                             codec.TWIST_STAMPED))
     demo = _same_import(path, ImportOptions(remove_bias=False))
     np.testing.assert_array_equal(demo.wrench[:, 1], 0.1 * np.arange(50))
-    assert not _decodes(path, rosbag.WRENCH_TOPIC, rosbag.WRENCH_STAMPED)
-    assert not _decodes(path, rosbag.TWIST_TOPIC, rosbag.TWIST_STAMPED)
+    assert not _decodes(path, codec.WRENCH_TOPIC, codec.WRENCH_STAMPED)
+    assert not _decodes(path, codec.TWIST_TOPIC, codec.TWIST_STAMPED)
 
     humble = get_typestore(Stores.ROS2_HUMBLE)
     m = Messages("ros2")
@@ -283,13 +282,13 @@ def test_other_layouts_and_irregular_streams_fall_back(tmp_path):
 
     with Writer2(big, version=9) as writer:
         connections = [writer.add_connection(topic, msgtype, typestore=humble) for topic, msgtype in
-                       ((rosbag.WRENCH_TOPIC, rosbag.WRENCH_STAMPED), (rosbag.TWIST_TOPIC, rosbag.TWIST_STAMPED))]
+                       ((codec.WRENCH_TOPIC, codec.WRENCH_STAMPED), (codec.TWIST_TOPIC, codec.TWIST_STAMPED))]
         for i, n in enumerate(ns.tolist()):
             messages = (m.wrench_stamped(n, [0.2 * i, 0, 0, 0, 0, 0]), m.twist_stamped(n, [0, 0, 0], [0, 0, 0]))
             for connection, message in zip(connections, messages):
                 writer.write(connection, n, humble.serialize_cdr(message, connection.msgtype, little_endian=False))
     np.testing.assert_array_equal(_same_import(big, ImportOptions(remove_bias=False)).wrench[:, 0], 0.2 * np.arange(50))
-    assert not _decodes(big, rosbag.WRENCH_TOPIC, rosbag.WRENCH_STAMPED)
+    assert not _decodes(big, codec.WRENCH_TOPIC, codec.WRENCH_STAMPED)
 
 
 # -- worker processes ---------------------------------------------------------------------------
@@ -355,4 +354,4 @@ def test_n_jobs_is_validated(short_set, tmp_path, n_jobs):
         export_bags(short_set, tmp_path, n_jobs=n_jobs)
     with pytest.raises(ValueError, match="n_jobs must be a non-zero int"):
         import_bags([tmp_path], n_jobs=n_jobs)
-    assert rosbag._check_jobs(-1) == (os.cpu_count() or 1) and rosbag._check_jobs(-1000) == 1
+    assert _parallel.check_jobs(-1) == (os.cpu_count() or 1) and _parallel.check_jobs(-1000) == 1

@@ -1,4 +1,10 @@
-"""Whole-stream codec of the fixed-layout geometry messages the bag export writes and the import reads.
+"""What the bags hold and how their messages are encoded and decoded, a whole stream at a time.
+
+The names both directions share: the topics and message types of our bags, the JSON metadata
+message's and the bag index's formats, :func:`bag_format` (ROS 1 or ROS 2 from a path) and the
+reference typestores. Then the whole-stream codec of the fixed-layout geometry messages the bag
+export writes and the import reads, and the import's per-message fallback (:func:`values_of`,
+:func:`stamp_ns`: one rosbags message object to numbers).
 
 rosbags (de)serialises one message object at a time in Python: about 30-50 us a message, most of
 the cost of writing or reading a demonstration's bag. The messages used here have a fixed layout:
@@ -19,19 +25,69 @@ messages at once, but only when it can vouch for them: every message has the fir
 the first one's bytes everywhere except at the numbers (so the same strings, padding and byte-order
 mark), the layout computed from the first message's strings fills it exactly, and CDR is
 little-endian; otherwise it returns None and the caller deserialises with rosbags. That the bag's
-own definition of the type has this layout is checked by the caller with :func:`layout_of`.
+own definition of the type has this layout is checked by :func:`decode_stream` with :func:`layout_of`,
+which also has rosbags read the stream's first and last messages to the same bits before it trusts
+:func:`decode` with a bag's topic.
 """
 from __future__ import annotations
 
+import functools
+import logging
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 
-__all__ = ["LAYOUTS", "layout", "layout_of", "encode", "decode"]
+__all__ = [
+    "WRENCH_TOPIC", "POSE_TOPIC", "TWIST_TOPIC", "META_TOPIC", "META_FORMAT", "META_VERSION", "INDEX_NAME",
+    "INDEX_FORMAT", "WRENCH_STAMPED", "WRENCH", "POSE_STAMPED", "TRANSFORM_STAMPED", "TWIST_STAMPED", "STRING",
+    "WRENCH_TYPES", "POSE_TYPES", "TWIST_TYPES", "BagFormat", "Storage", "bag_format", "reference_typestore",
+    "LAYOUTS", "layout", "layout_of", "encode", "decode", "decode_stream", "values_of", "stamp_ns",
+]
 
-Fmt = Literal["ros1", "ros2"]
+# The package's one logger (the name the CLI prints), whose records are carried back from the workers.
+log = logging.getLogger(__package__)
+
+WRENCH_TOPIC = "/ft_sensor/wrench"
+POSE_TOPIC = "/optitrack/plug/pose"
+TWIST_TOPIC = "/optitrack/plug/twist"
+META_TOPIC = "/demonstration/meta"
+META_FORMAT = "pbdpomdp.demonstration"
+META_VERSION = 1
+INDEX_NAME = "index.json"
+INDEX_FORMAT = "pbdpomdp.bag-index"
+
+WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
+WRENCH = "geometry_msgs/msg/Wrench"
+POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
+TRANSFORM_STAMPED = "geometry_msgs/msg/TransformStamped"
+TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
+STRING = "std_msgs/msg/String"
+WRENCH_TYPES = (WRENCH_STAMPED, WRENCH)
+POSE_TYPES = (POSE_STAMPED, TRANSFORM_STAMPED)
+TWIST_TYPES = (TWIST_STAMPED,)
+
+BagFormat = Literal["ros1", "ros2"]
+Storage = Literal["sqlite3", "mcap"]
+
+
+def bag_format(path: str | os.PathLike) -> BagFormat:
+    """``"ros1"`` for a ``.bag`` file, else ``"ros2"`` (a bag directory, ``.mcap`` or ``.db3`` file)."""
+    return "ros1" if Path(path).suffix == ".bag" else "ros2"
+
+
+@functools.cache
+def reference_typestore(fmt: BagFormat):
+    """The reference typestore of ``fmt`` (built once per process, ~6 ms; only read, never registered into)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS1_NOETIC if fmt == "ros1" else Stores.ROS2_HUMBLE)
+
+
+# -- the whole-stream codec --------------------------------------------------------------------
 #: A flattened field: (dotted path, kind), kind one of "uint32", "int32", "float64", "string".
 Field = tuple[str, str]
 
@@ -155,7 +211,7 @@ def _stamp_fields(stamps_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return sec, nanosec
 
 
-def encode(fmt: Fmt, msgtype: str, values: np.ndarray, *, stamps_ns: np.ndarray | None = None,
+def encode(fmt: BagFormat, msgtype: str, values: np.ndarray, *, stamps_ns: np.ndarray | None = None,
            frame_id: str = "", child_frame_id: str = "") -> tuple[bytes, int]:
     """The serialised bytes of N messages of ``msgtype``, concatenated.
 
@@ -220,7 +276,7 @@ def _strings_of(fmt: str, fields: Sequence[Field], raw: bytes) -> dict[str, byte
     return strings
 
 
-def decode(fmt: Fmt, msgtype: str, raws: Sequence[bytes | memoryview]) -> tuple[np.ndarray | None, np.ndarray] | None:
+def decode(fmt: BagFormat, msgtype: str, raws: Sequence[bytes | memoryview]) -> tuple[np.ndarray | None, np.ndarray] | None:
     """The stamps and float64 fields of N serialised messages of one stream, or None when not validated.
 
     Parameters
@@ -262,4 +318,66 @@ def decode(fmt: Fmt, msgtype: str, raws: Sequence[bytes | memoryview]) -> tuple[
     stamps = None
     if "header.stamp.sec" in plan.numbers:
         stamps = rows["header.stamp.sec"].astype(np.int64) * 1_000_000_000 + rows["header.stamp.nanosec"].astype(np.int64)
+    return stamps, values
+
+
+# -- a bag's topic: decoded whole, else one message at a time ----------------------------------
+def stamp_ns(message: Any) -> int:
+    """The header stamp of a rosbags message object, int ns (sec · 10⁹ + nanosec)."""
+    stamp = message.header.stamp
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def values_of(message: Any, msgtype: str) -> list[float]:
+    """The float fields of one rosbags message object of an accepted type, in wire order (6 or 7 floats)."""
+    if msgtype == WRENCH_STAMPED:
+        message = message.wrench
+    if msgtype in WRENCH_TYPES:
+        f, t = message.force, message.torque
+        return [f.x, f.y, f.z, t.x, t.y, t.z]
+    if msgtype == POSE_STAMPED:
+        p, q = message.pose.position, message.pose.orientation
+        return [p.x, p.y, p.z, q.x, q.y, q.z, q.w]
+    if msgtype == TRANSFORM_STAMPED:
+        p, q = message.transform.translation, message.transform.rotation
+        return [p.x, p.y, p.z, q.x, q.y, q.z, q.w]
+    if msgtype == TWIST_STAMPED:
+        v, o = message.twist.linear, message.twist.angular
+        return [v.x, v.y, v.z, o.x, o.y, o.z]
+    raise AssertionError(msgtype)  # pragma: no cover - types are checked before reading
+
+
+def decode_stream(reader: Any, fmt: BagFormat, topic: str, msgtype: str,
+                  messages: Sequence[tuple[Any, int, Any]]) -> tuple[np.ndarray, np.ndarray] | None:
+    """(stamps (N,) int64 ns, values (N, d) float64) of ``topic`` decoded at once, or None (read it slowly).
+
+    Only when every connection of the topic has ``msgtype`` defined by the bag with the layout the
+    codec knows (:func:`layout_of`), the codec validates the raw messages (:func:`decode`), and
+    rosbags' reading of the first and the last message (by the reference typestore, whose definition
+    has the same layout) gives the same stamp and float bits.
+    """
+    expected = layout(fmt, msgtype)
+    connections = [c for c in reader.connections if c.topic == topic]
+    if expected is None or any(c.msgtype != msgtype or layout_of(reader.typestore, c.msgtype) != expected
+                               for c in connections):
+        return None
+    chosen = [(bag_ns, raw) for connection, bag_ns, raw in messages if connection.topic == topic]
+    decoded = decode(fmt, msgtype, [raw for _, raw in chosen])
+    if decoded is None:
+        return None
+    stamps, values = decoded
+    if msgtype == WRENCH:  # unstamped: the bag's times are the clock
+        stamps = np.array([bag_ns for bag_ns, _ in chosen], dtype=np.int64)
+    store = reference_typestore(fmt)  # the same layout as the bag's definition, and its deserialisers compiled once
+    deserialize = store.deserialize_cdr if fmt == "ros2" else store.deserialize_ros1
+    for i in sorted({0, len(chosen) - 1}):
+        try:
+            message = deserialize(chosen[i][1], msgtype)
+        except Exception:
+            return None
+        stamp = chosen[i][0] if msgtype == WRENCH else stamp_ns(message)
+        if stamp != stamps[i] or not np.array_equal(np.array(values_of(message, msgtype), dtype=np.float64).view(np.uint64),
+                                                    values[i].view(np.uint64)):
+            log.debug("%s: the fast decoding of %s disagrees with rosbags; read one message at a time", topic, msgtype)
+            return None
     return stamps, values
