@@ -144,7 +144,7 @@ def _demonstrations(args: argparse.Namespace, into: str) -> tuple[str, int, floa
     if args.demos:
         demos = DemoSet.load(args.demos)
     else:
-        from pbdpomdp.envs.teachers import run_protocol
+        from pbdpomdp.protocol import run_protocol
 
         print(f"simulating run_protocol({args.seed}, {args.trials}) ...", file=sys.stderr, flush=True)
         demos = run_protocol(args.seed, args.trials, n_jobs=2)

@@ -81,7 +81,8 @@ def time_teachers(trials: int = 3) -> tuple[float, int]:
     """Seconds per step of teachers 1, 6, 7, 9 on sockets A and B (caches warmed first), and the steps."""
     import logging
 
-    from pbdpomdp.envs.teachers import TrialSpec, make_teacher, run_trial
+    from pbdpomdp.envs.teachers import make_teacher
+    from pbdpomdp.protocol import TrialSpec, run_trial
 
     logging.disable(logging.WARNING)
     teachers = [make_teacher(t) for t in (1, 6, 7, 9)]
@@ -117,7 +118,7 @@ def main() -> None:
         cost, steps = time_teachers()
         print(f"{'teacher + world (ours)':<28}{cost * 1e6:>10.1f}   ({steps} steps, 12 trials)")
     if args.protocol:
-        from pbdpomdp.envs.teachers import run_protocol
+        from pbdpomdp.protocol import run_protocol
 
         start = time.perf_counter()
         demos = run_protocol(0, args.protocol, n_jobs=2)

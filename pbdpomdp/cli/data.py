@@ -1,7 +1,7 @@
 """`pbdpomdp teachers` and `pbdpomdp import`: make and read demonstration data sets (§4.3.1).
 
 * ``pbdpomdp teachers --out DIR [--format ros1|ros2|npz] [--storage sqlite3|mcap] [--seed S] [--trials N] [--jobs N]``
-  runs the protocol of the simulated teachers (:func:`pbdpomdp.envs.teachers.run_protocol`: ten
+  runs the protocol of the simulated teachers (:func:`pbdpomdp.protocol.run_protocol`: ten
   teachers, two groups, 15 trials per socket each, 300 trials) and writes one bag per trial plus
   ``index.json`` (ros1/ros2), or one DemoSet file ``DIR/teachers.npz`` (npz). ``--jobs`` (or
   ``--workers``) worker processes run the simulation and write the bags.
@@ -77,7 +77,7 @@ def _bar(total: int | None, desc: str):
 # -- teachers -----------------------------------------------------------------------------------
 def _run_protocol(seed: int, trials: int | None, jobs: int | None, total: int) -> "DemoSet":  # noqa: F821
     try:
-        from pbdpomdp.envs.teachers import run_protocol
+        from pbdpomdp.protocol import run_protocol
     except ImportError as error:
         raise ValueError(f"the simulated teachers are not available ({error})") from None
 

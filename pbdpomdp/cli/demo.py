@@ -47,9 +47,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from pbdpomdp.envs.teachers import run_protocol
     from pbdpomdp.estimation import ACTIVE_THRESHOLD, PointMassFilter
     from pbdpomdp.io.rosbag import ImportOptions, export_bags, import_bags
+    from pbdpomdp.protocol import run_protocol
     from pbdpomdp.studies import exp1
     from pbdpomdp.studies.runner import Runner
     from pbdpomdp.studies.search import RolloutSettings, learn_gmm_qem, search_grid

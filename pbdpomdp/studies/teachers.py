@@ -1,6 +1,6 @@
 r"""The teachers' own statistics (§4.3.1 "Preliminary results", Appendix 4.8.1, Fig. 4.6 bottom).
 
-From each demonstration (simulated by :func:`pbdpomdp.envs.teachers.run_protocol`, or any recorded
+From each demonstration (simulated by :func:`pbdpomdp.protocol.run_protocol`, or any recorded
 :class:`~pbdpomdp.io.dataset.DemoSet` with the protocol's metadata) the study takes
 
 * the time to find the socket's edge, t_edge = t[edge_at] − t[0] (the first socket contact), and the
@@ -39,7 +39,7 @@ import numpy as np
 from scipy import stats
 
 from pbdpomdp import __version__
-from pbdpomdp.envs.teachers import PROTOCOL_TIME_LIMIT
+from pbdpomdp.protocol import PROTOCOL_TIME_LIMIT
 from pbdpomdp.io.dataset import Demonstration, DemoSet
 from pbdpomdp.studies.report import markdown_table, write_bytes_atomic, write_report
 from pbdpomdp.studies.runner import Runner, Task
@@ -151,7 +151,7 @@ def trial_statistics(demo: Demonstration) -> dict:
 
 def _task(params: dict, rng: np.random.Generator) -> dict:
     """A few trials of one teacher: their statistics (JSON-able). Seeded by the protocol, not ``rng``."""
-    from pbdpomdp.envs.teachers import run_protocol
+    from pbdpomdp.protocol import run_protocol
 
     demos = run_protocol(params["seed"], params["trials_per_socket"], teachers=[params["teacher"]],
                          time_limit=params["time_limit"], n_jobs=1, trial_numbers=params["trials"])

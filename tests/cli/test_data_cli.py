@@ -17,7 +17,7 @@ from tests.io.synthetic import make_demo
 
 @pytest.fixture
 def protocol(monkeypatch):
-    """A stub of pbdpomdp.envs.teachers.run_protocol(seed, trials=..., progress=...) -> DemoSet."""
+    """A stub of pbdpomdp.protocol.run_protocol(seed, trials=..., progress=...) -> DemoSet."""
     calls = []
 
     def run_protocol(seed, trials_per_socket=15, *, n_jobs=1, progress=None):
@@ -31,9 +31,9 @@ def protocol(monkeypatch):
                 progress(1)
         return DemoSet(demos, {"seed": seed, "source": "stub"})
 
-    module = types.ModuleType("pbdpomdp.envs.teachers")
+    module = types.ModuleType("pbdpomdp.protocol")
     module.run_protocol = run_protocol
-    monkeypatch.setitem(sys.modules, "pbdpomdp.envs.teachers", module)
+    monkeypatch.setitem(sys.modules, "pbdpomdp.protocol", module)
     return calls
 
 

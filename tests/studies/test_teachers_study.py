@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from pbdpomdp.envs.teachers import run_protocol
+from pbdpomdp.protocol import run_protocol
 from pbdpomdp.io.dataset import Demonstration, DemoSet
 from pbdpomdp.studies import teachers as S
 
