@@ -28,7 +28,7 @@ setup(
         "rosbags>=0.11,<0.12",
         # the environments' dm_env API (TimeStep, specs); also installed by dm-control
         "dm-env>=1.6",
-        # plots of studies and benchmarks (figures are PNG files, ARCHITECTURE house rule 9)
+        # plots of studies and benchmarks (figures are PNG files, docs/architecture.md, house rule 9)
         "matplotlib>=3.8",
         # parallel rollouts locally (joblib) and on a cluster (dask.distributed)
         "joblib>=1.3",

@@ -1,9 +1,10 @@
 """Geometry of the haptic search task: wall, sockets A/B/C as boxes, the plug's tips, contact features.
 
-Frames and units (ARCHITECTURE.md): SI units; positions are in the *wall frame*, whose origin is on
-the wall's front surface at the wall centre, +x out of the wall toward the teacher, +y to the left as
-seen by the teacher, +z up. The socket sits at ``World.socket_position`` on the wall; with the default
-socket at the wall centre the wall frame is the thesis's socket frame (§4.3, Fig. 4.2).
+Frames and units (docs/architecture.md, "Frames, units, encodings"): SI units; positions are in the
+*wall frame*, whose origin is on the wall's front surface at the wall centre, +x out of the wall toward
+the teacher, +y to the left as seen by the teacher, +z up. The socket sits at ``World.socket_position``
+on the wall; with the default socket at the wall centre the wall frame is the thesis's socket frame
+(§4.3, Fig. 4.2).
 
 World model (Fig. 4.4, right): the plug is represented by its three pin tips and the wall and socket
 by axis-aligned boxes. The contact feature ỹ = h(φ) is a binary vector of five bits (§4.3): surface
@@ -40,14 +41,15 @@ __all__ = [
     "feature_probabilities",
 ]
 
-#: Pin tips of the Type J plug relative to its centre, (3 tips, xyz) in metres (ARCHITECTURE.md).
+#: Pin tips of the Type J plug relative to its centre, (3 tips, xyz) in metres
+#: (docs/architecture.md, "Frames, units, encodings").
 PLUG_TIPS = np.array([[0.0, 0.010, 0.0], [0.0, -0.010, 0.0], [0.0, 0.0, 0.005]])
 PLUG_TIPS.setflags(write=False)
 #: Radius of the socket's holes, metres; a tip within it (in y, z) of its hole centre is in the hole.
 HOLE_RADIUS = 0.0025
 SOCKET_KINDS = ("A", "B", "C")
 
-# Wrench thresholds of h(φ) (ARCHITECTURE.md, "contact from wrench").
+# Wrench thresholds of h(φ) (docs/architecture.md, "Task defaults": contact from wrench).
 CONTACT_FORCE = 1.0  # N, ‖F‖ at which contact is declared
 SIGMOID_SLOPE = 8.0  # a, 1/N
 SIGMOID_CENTRE = 1.0  # c, N

@@ -52,7 +52,8 @@ __all__ = ["Case", "search_paths", "run", "format_table", "save_plots"]
 
 log = logging.getLogger(__name__)
 
-PRIOR = Box([0.40, -0.40, 0.05], [0.50, 0.40, 0.20])  # the start region (ARCHITECTURE.md)
+# The start region (docs/architecture.md, "Task defaults").
+PRIOR = Box([0.40, -0.40, 0.05], [0.50, 0.40, 0.20])
 SEED = 20261213
 SPEED = 0.05  # m/s
 DT = 0.01  # s (100 Hz)

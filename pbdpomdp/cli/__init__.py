@@ -3,7 +3,7 @@
 A subcommand module defines ``register(subparsers) -> None``, which adds its parser(s) and sets
 ``func`` (a callable taking the parsed ``argparse.Namespace`` and returning an exit code) with
 ``parser.set_defaults(func=...)``. To add a command, add its module name to ``COMMANDS``.
-Progress bars and printing belong here, never in the library (ARCHITECTURE house rule 9).
+Progress bars and printing belong here, never in the library (docs/architecture.md, house rule 9).
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Environments registered by name (ARCHITECTURE house rule 10): ``make_env(name, **options)``.
+"""Environments registered by name (docs/architecture.md, house rule 10): ``make_env(name, **options)``.
 
 Factories are imported lazily, so asking for the kinematic search world never imports MuJoCo.
 """

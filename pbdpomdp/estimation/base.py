@@ -99,7 +99,7 @@ class Belief:
 
 @runtime_checkable
 class Filter(Protocol):
-    """A recursive Bayes filter over the plug position (ARCHITECTURE.md, "Contracts")."""
+    """A recursive Bayes filter over the plug position (docs/architecture.md, "Contracts")."""
 
     def reset(self, prior: Box | np.ndarray, rng: np.random.Generator) -> None:
         """Start from a uniform prior over a box, or from a pdf on the filter's grid."""
@@ -152,10 +152,11 @@ class Grid:
     def standard(cls, resolution: float = 0.01) -> "Grid":
         """x ∈ [−0.10, 0.55], y ∈ [−0.45, 0.45], z ∈ [−0.25, 0.25] at 1 cm: 65 × 90 × 50 = 292,500 cells.
 
-        ARCHITECTURE.md's box starts at the wall's surface (x = 0); ours reaches 10 cm behind it, as far
-        as the search world lets the plug go, because a plug slid past the wall's edge is pressed
-        behind the wall's plane and feels the wall's side from there: a grid that stops at x = 0
-        could not follow it (the cells inside the wall are solid and never hold mass).
+        The initial design's box (docs/architecture.md, "Task defaults") starts at the wall's surface
+        (x = 0); ours reaches 10 cm behind it, as far as the search world lets the plug go, because a
+        plug slid past the wall's edge is pressed behind the wall's plane and feels the wall's side from
+        there: a grid that stops at x = 0 could not follow it (the cells inside the wall are solid and
+        never hold mass).
         At another ``resolution`` each upper bound is raised to a whole number of cells (at 2 cm,
         x ∈ [−0.10, 0.56]: 33 × 45 × 25 cells).
         """

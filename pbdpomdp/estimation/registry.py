@@ -1,4 +1,4 @@
-"""Filters by name (ARCHITECTURE house rule 10): ``make_filter(name, world, **options)``.
+"""Filters by name (docs/architecture.md, house rule 10): ``make_filter(name, world, **options)``.
 
 =============  ====================================================================================
 name           filter

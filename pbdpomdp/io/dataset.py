@@ -58,7 +58,8 @@ log = logging.getLogger(__name__)
 FORMAT_NAME = "pbdpomdp.DemoSet"
 #: Version of the file layout written by :meth:`DemoSet.save`; :meth:`DemoSet.load` reads only this one.
 FORMAT_VERSION = 1
-#: The teachers' start region, the prior of the belief replay (ARCHITECTURE.md, wall frame, metres).
+#: The teachers' start region, the prior of the belief replay (wall frame, metres;
+#: docs/architecture.md, "Task defaults").
 DEFAULT_PRIOR = Box([0.40, -0.40, 0.05], [0.50, 0.40, 0.20])
 
 _FIELDS = ("time", "velocity", "angular_velocity", "wrench", "feature")

@@ -1,4 +1,4 @@
-"""The policy layer of pbdpomdp (§4.4-§4.5; see ARCHITECTURE.md).
+"""The policy layer of pbdpomdp (§4.4-§4.5; see docs/architecture.md, "Layers").
 
 Modules: :mod:`~pbdpomdp.policy.gmm` (weighted EM / Q-EM, BIC, GMR), :mod:`~pbdpomdp.policy.critic`
 (LWR value function, fitted policy evaluation, TD-error weights), :mod:`~pbdpomdp.policy.control`

@@ -1,1 +1,1 @@
-"""studies layer of pbdpomdp (see ARCHITECTURE.md)."""
+"""studies layer of pbdpomdp (see docs/architecture.md, "Layers")."""

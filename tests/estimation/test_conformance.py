@@ -1,4 +1,4 @@
-"""One conformance test over every registered filter (ARCHITECTURE house rule 10).
+"""One conformance test over every registered filter (docs/architecture.md, house rule 10).
 
 Seeded determinism, belief shapes, normalisation, inputs not mutated, and bad input refused with a
 ValueError naming the argument, leaving the filter exactly as it was.

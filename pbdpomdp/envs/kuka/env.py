@@ -8,7 +8,7 @@ Physics / Task / ``control.Environment`` split of the dm_control suite. Each con
       → reference pose (force law on x in contact, stop above 8 N)
       → τ = Jᵀ(−K e − D ė) + g(q) → MuJoCo (implicitfast, elliptic cones).
 
-Observations follow the shared contract (contracts.md) of the kinematic search world:
+Observations follow the shared contract (docs/architecture.md, "Contracts") of the kinematic search world:
 ``velocity`` (3,) and ``angular_velocity`` (3,) — the measured plug twist averaged over the step
 plus noise; ``wrench`` (6,) — the tared, noisy F/T reading as the environment's force/torque ON
 the plug in the wall frame (torque about the sensing point), averaged over the step;

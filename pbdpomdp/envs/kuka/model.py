@@ -5,9 +5,9 @@ The model is generated from Python so that the wall and the socket come from
 needs more than boxes: the socket's hole face is cut into boxes around three square holes (half-width
 ``HOLE_RADIUS``) so that the pins can physically enter, socket A's raised ring is World's square frame
 (four boxes, as the filter's world model has it; ``ModelConfig.ring="round"`` builds a round ring of
-capsules instead), socket B's funnel has chamfered (tilted) walls. The MJCF world frame *is* the wall frame of contracts.md:
-origin on the wall's front surface at the wall centre, +x out of the wall, +y left, +z up; gravity
-along −z.
+capsules instead), socket B's funnel has chamfered (tilted) walls. The MJCF world frame *is* the wall
+frame of docs/architecture.md ("Frames, units, encodings"): origin on the wall's front surface at the
+wall centre, +x out of the wall, +y left, +z up; gravity along −z.
 
 Arm (§4.5.1, Fig. 4.11): seven revolute joints on the LWR4's standard Denavit-Hartenberg parameters,
 frame i relative to frame i−1 being T_i = Rot_z(q_i) · Trans_z(d_i) · Rot_x(α_i) with
@@ -19,7 +19,8 @@ limits ±170° (A1, A3, A5, A7) and ±120° (A2, A4, A6), torque limits (176, 17
 N m (motor actuators with clamped controls), reflected rotor inertia as joint armature and viscous
 joint damping. The flange carries the force/torque sensor (MuJoCo ``force`` and ``torque`` sensors on
 the site ``ft_sensor``), the plug holder and the plug, whose frame (site ``plug``) is the plug centre of
-ARCHITECTURE.md: the pin tips lie at ``PLUG_TIPS`` from it and the pins extend along +x behind the tips.
+docs/architecture.md ("Frames, units, encodings"): the pin tips lie at ``PLUG_TIPS`` from it and the
+pins extend along +x behind the tips.
 At the reference orientation R = I the plug frame is aligned with the wall frame.
 
 Hand-held mode (the simulated teachers, issue 7 item 4): the same sensor, holder and plug on a free
