@@ -42,14 +42,3 @@ def test_the_protocol_is_above_envs_and_io():
 
     assert protocol.DemoSet.__module__ == "pbdpomdp.io.dataset"
     assert protocol.make_teacher.__module__ == "pbdpomdp.envs.teachers.strategies"
-
-
-def test_the_old_path_of_run_protocol_resolves_to_the_protocol_with_a_warning():
-    # Kept only for pbdpomdp/studies/search.py until it imports from pbdpomdp.protocol.
-    import pbdpomdp.envs.teachers as teachers
-    from pbdpomdp.protocol import run_protocol
-
-    with pytest.warns(DeprecationWarning, match="pbdpomdp.protocol"):
-        assert teachers.run_protocol is run_protocol
-    with warnings.catch_warnings(), pytest.raises(AttributeError):
-        teachers.run_trial

@@ -3,7 +3,7 @@
 The thesis evaluates the search phase in simulation (§4.6): "the search for the socket can be reliably
 evaluated in simulation since the physics of the interaction is simple". The plug is its three pin tips
 (:data:`pbdpomdp.world.PLUG_TIPS`), the wall and the socket are boxes (Fig. 4.4, right), all in the wall
-frame (ARCHITECTURE.md). Each step of Δt = 0.01 s (the 100 Hz of the recordings, §4.3):
+frame (docs/architecture.md, "Frames, units, encodings"). Each step of Δt = 0.01 s (the 100 Hz of the recordings, §4.3):
 
 * kinematics — the plug centre moves by u Δt for the commanded linear velocity u (its norm clipped to
   ``max_speed``); a move that would put a tip inside a solid is projected back onto the surface it
@@ -19,7 +19,7 @@ frame (ARCHITECTURE.md). Each step of Δt = 0.01 s (the 100 Hz of the recordings
 An episode ends (a dm_env termination, discount 0) on the first socket contact (``termination="search"``,
 the search phase of §4.6: :meth:`World.socket_contact`) or on connection (``"connect"``:
 :meth:`World.is_connected`), and is truncated (discount 1) after ``max_steps``. Reward: 100 on
-connection, else 0 (ARCHITECTURE.md). Observations follow contracts.md; ``true_position`` is for
+connection, else 0 (docs/architecture.md). Observations follow its "Contracts"; ``true_position`` is for
 evaluation only.
 
 Randomness: every noise term is drawn from the environment's ``np.random.Generator`` (seeded at

@@ -4,7 +4,7 @@ x̂^MAP = argmax_x p(x | y_{0:t}, ẋ_{0:t}) is the centre of the most probable 
 ties: the tied cell nearest the tied set's centroid). The entropy H is, by default, that of the
 Gaussian with the density's covariance Σ (the authors' choice),
 
-    H = ½ ln((2πe)³ det Σ),                                                 (ARCHITECTURE.md)
+    H = ½ ln((2πe)³ det Σ),                                                 (docs/architecture.md)
 
 where Σ is the covariance of the piecewise-constant grid density: the covariance of the cell centres
 plus res²/12 per axis for the spread inside a cell (so a one-cell belief has a finite entropy,

@@ -1,7 +1,7 @@
 """The Policy protocol of the search phase and a base class that validates its inputs.
 
 A policy maps the socket-frame belief vector ``b = [x_map (3, m), H (nats)]`` (§4.3) and the
-direction currently followed to a unit search direction (ARCHITECTURE.md, "Contracts")::
+direction currently followed to a unit search direction (docs/architecture.md, "Contracts")::
 
     direction(b (4,), current (3,)) -> (3,) unit vector.
 
@@ -26,7 +26,7 @@ UNIT_TOLERANCE = 1e-6
 
 @runtime_checkable
 class Policy(Protocol):
-    """A search policy in belief space (ARCHITECTURE.md)."""
+    """A search policy in belief space (docs/architecture.md, "Contracts")."""
 
     def direction(self, b: np.ndarray, current: np.ndarray) -> np.ndarray:
         """Unit direction (3,) for belief ``b`` (4,) given the ``current`` direction (3,)."""

@@ -1,4 +1,4 @@
-r"""Baseline search policies and the registry of every policy (ARCHITECTURE house rule 10).
+r"""Baseline search policies and the registry of every policy (docs/architecture.md, house rule 10).
 
 All act on the socket-frame belief ``b = [x_map, H]`` (the socket centre is the origin, the wall
 surface is x = 0) and return a unit direction; the controller of :mod:`pbdpomdp.policy.control`

@@ -537,7 +537,7 @@ class SearchAgent:
     Parameters
     ----------
     filter : Filter
-        A Bayes filter (``reset``, ``predict``, ``update``, ``belief``; contracts.md).
+        A Bayes filter (``reset``, ``predict``, ``update``, ``belief``; docs/architecture.md, "Contracts").
     policy : Policy
         A search policy in the socket frame.
     controller : SearchController, optional

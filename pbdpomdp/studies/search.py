@@ -303,7 +303,7 @@ def cached_teacher_demonstrations(seed: int, trials_per_socket: int):
 
 
 def _teacher_demonstrations(seed: int, trials_per_socket: int, n_jobs: int):
-    from pbdpomdp.envs.teachers import run_protocol
+    from pbdpomdp.protocol import run_protocol
     from pbdpomdp.io.dataset import DemoSet
 
     demos = run_protocol(seed, trials_per_socket, n_jobs=n_jobs)

@@ -20,18 +20,3 @@ from pbdpomdp.envs.teachers.strategies import Teacher, make_teacher
 
 __all__ = ["TeacherProfile", "Teacher", "PROFILES", "STRATEGIES", "GROUPS", "WORST", "make_teacher", "coarse_grid",
            "fine_grid", "teacher_ids"]
-
-
-def __getattr__(name: str):
-    # Temporary, for pbdpomdp/studies/search.py only: that file is being rewritten elsewhere and still
-    # imports run_protocol from here. Resolved on access, so importing this package never imports
-    # the data format. Delete once that file imports from pbdpomdp.protocol.
-    if name == "run_protocol":
-        import warnings
-
-        warnings.warn("pbdpomdp.envs.teachers.run_protocol moved to pbdpomdp.protocol.run_protocol",
-                      DeprecationWarning, stacklevel=2)
-        from pbdpomdp.protocol import run_protocol
-
-        return run_protocol
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
