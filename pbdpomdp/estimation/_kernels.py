@@ -188,12 +188,13 @@ def zero_outside(array, outer, inner):
 
 
 # ---------------------------------------------------------------------------------------------
-@njit(cache=True, fastmath=True)
+@njit(cache=True)
 def multiply_total(pdf, likelihood, explain_level, bbox):
     """Multiply ``pdf`` by ``likelihood`` in place over ``bbox``.
 
-    Returns (new total mass, prior mass of the cells whose likelihood exceeds ``explain_level``); the
-    sums are reordered so that they vectorise (``fastmath``: equal to a sequential sum to round-off).
+    Returns (new total mass, prior mass of the cells whose likelihood exceeds ``explain_level``): strict
+    IEEE sums in C order (no fast math, so the result does not depend on where the kernel is compiled;
+    the loop is memory-bound, and fast math gained ~15 % here).
     """
     total = 0.0
     explained = 0.0
@@ -435,20 +436,22 @@ def _nearest_tied(pdf, bbox, level, c0, c1, c2):
     return best
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True)
 def compress_stats(pdf, bbox, lower, resolution, with_plogp, rtol):
-    """:func:`moments` and :func:`map_index` of ``pdf`` over ``bbox`` in three vectorised passes.
+    """:func:`moments` and :func:`map_index` of ``pdf`` over ``bbox`` in three passes.
 
     Returns (total, mean (3,), covariance (3, 3), sum of p log p, max mass, MAP index (3,)): the
-    moments of :func:`moments` (to round-off: the sums are reordered so that they vectorise) and the
-    index of :func:`map_index` (the same tied set and integer index sums, whatever the order; but
-    fast math divides the sums by the count as a product with its reciprocal, so where two tied cells
-    are equidistant from the centroid — a symmetric tied set — it may take the other of the two:
-    left as it is, the studies' results depend on it). Pass 1: total, first moments, maximum; pass 2: covariance, the tied set's count and index
-    sum; pass 3: the tied cell nearest the tied set's centroid (skipped when only one cell is tied: the
-    centroid is that cell).
+    moments of :func:`moments` (to round-off) and the index of :func:`map_index`. Strict IEEE
+    arithmetic (no fast math: the result must not depend on where the kernel is compiled or inlined);
+    the sums along z run in four interleaved lanes, a fixed order that the compiler vectorises. Pass 1:
+    total, first moments, maximum; pass 2: covariance; pass 3: the tied set's count and index sums
+    (integers); pass 4: the tied cell nearest the tied set's centroid (skipped when only one is tied).
     """
     i0, i1, j0, j1, k0, k1 = bbox[0], bbox[1], bbox[2], bbox[3], bbox[4], bbox[5]
+    n4 = k0 + ((k1 - k0) // 4) * 4
+    z = np.empty(max(k1, 1))
+    for k in range(k0, k1):
+        z[k] = lower[2] + (k + 0.5) * resolution
     total = 0.0
     s0 = 0.0
     s1 = 0.0
@@ -459,17 +462,35 @@ def compress_stats(pdf, bbox, lower, resolution, with_plogp, rtol):
         x = lower[0] + (i + 0.5) * resolution
         for j in range(j0, j1):
             y = lower[1] + (j + 0.5) * resolution
-            row = 0.0
-            rz = 0.0
-            for k in range(k0, k1):
-                p = pdf[i, j, k]
-                row += p
-                rz += p * (lower[2] + (k + 0.5) * resolution)
-                peak = max(peak, p)
-            total += row
-            s0 += row * x
-            s1 += row * y
-            s2 += rz
+            row = pdf[i, j]
+            a0, a1, a2, a3 = 0.0, 0.0, 0.0, 0.0
+            b0, b1, b2, b3 = 0.0, 0.0, 0.0, 0.0
+            m0, m1, m2, m3 = 0.0, 0.0, 0.0, 0.0
+            for k in range(k0, n4, 4):
+                p0, p1, p2, p3 = row[k], row[k + 1], row[k + 2], row[k + 3]
+                a0 += p0
+                a1 += p1
+                a2 += p2
+                a3 += p3
+                b0 += p0 * z[k]
+                b1 += p1 * z[k + 1]
+                b2 += p2 * z[k + 2]
+                b3 += p3 * z[k + 3]
+                m0 = max(m0, p0)
+                m1 = max(m1, p1)
+                m2 = max(m2, p2)
+                m3 = max(m3, p3)
+            for k in range(n4, k1):
+                p = row[k]
+                a0 += p
+                b0 += p * z[k]
+                m0 = max(m0, p)
+            r = (a0 + a1) + (a2 + a3)
+            total += r
+            s0 += r * x
+            s1 += r * y
+            s2 += (b0 + b1) + (b2 + b3)
+            peak = max(peak, max(max(m0, m1), max(m2, m3)))
     if with_plogp:
         for i in range(i0, i1):
             for j in range(j0, j1):
@@ -481,46 +502,52 @@ def compress_stats(pdf, bbox, lower, resolution, with_plogp, rtol):
     mean[0] = s0 / total
     mean[1] = s1 / total
     mean[2] = s2 / total
-    m0, m1, m2 = mean[0], mean[1], mean[2]
-    level = (1.0 - rtol) * peak
+    m0_, m1_, m2_ = mean[0], mean[1], mean[2]
+    for k in range(k0, k1):
+        z[k] -= m2_
     v00 = 0.0
     v01 = 0.0
     v02 = 0.0
     v11 = 0.0
     v12 = 0.0
     v22 = 0.0
-    count = 0.0
-    c0 = 0.0
-    c1 = 0.0
-    c2 = 0.0
     for i in range(i0, i1):
-        dx = lower[0] + (i + 0.5) * resolution - m0
+        dx = lower[0] + (i + 0.5) * resolution - m0_
         for j in range(j0, j1):
-            dy = lower[1] + (j + 0.5) * resolution - m1
-            row = 0.0
-            rz = 0.0
-            rzz = 0.0
-            tied = 0.0
-            tz = 0.0
-            for k in range(k0, k1):
-                p = pdf[i, j, k]
-                dz = lower[2] + (k + 0.5) * resolution - m2
-                row += p
-                rz += p * dz
-                rzz += p * dz * dz
-                t = 1.0 if p >= level else 0.0
-                tied += t
-                tz += t * k
-            v00 += row * dx * dx
-            v01 += row * dx * dy
+            dy = lower[1] + (j + 0.5) * resolution - m1_
+            row = pdf[i, j]
+            a0, a1, a2, a3 = 0.0, 0.0, 0.0, 0.0  # mass
+            b0, b1, b2, b3 = 0.0, 0.0, 0.0, 0.0  # mass dz
+            q0, q1, q2, q3 = 0.0, 0.0, 0.0, 0.0  # mass dz²
+            for k in range(k0, n4, 4):
+                p0, p1, p2, p3 = row[k], row[k + 1], row[k + 2], row[k + 3]
+                d0, d1, d2, d3 = z[k], z[k + 1], z[k + 2], z[k + 3]
+                a0 += p0
+                a1 += p1
+                a2 += p2
+                a3 += p3
+                b0 += p0 * d0
+                b1 += p1 * d1
+                b2 += p2 * d2
+                b3 += p3 * d3
+                q0 += p0 * d0 * d0
+                q1 += p1 * d1 * d1
+                q2 += p2 * d2 * d2
+                q3 += p3 * d3 * d3
+            for k in range(n4, k1):
+                p = row[k]
+                d = z[k]
+                a0 += p
+                b0 += p * d
+                q0 += p * d * d
+            r = (a0 + a1) + (a2 + a3)
+            rz = (b0 + b1) + (b2 + b3)
+            v00 += r * dx * dx
+            v01 += r * dx * dy
             v02 += rz * dx
-            v11 += row * dy * dy
+            v11 += r * dy * dy
             v12 += rz * dy
-            v22 += rzz
-            count += tied
-            c0 += tied * i
-            c1 += tied * j
-            c2 += tz
+            v22 += (q0 + q1) + (q2 + q3)
     cov = np.empty((3, 3))
     cov[0, 0] = v00 / total
     cov[0, 1] = v01 / total
@@ -531,16 +558,32 @@ def compress_stats(pdf, bbox, lower, resolution, with_plogp, rtol):
     cov[1, 0] = cov[0, 1]
     cov[2, 0] = cov[0, 2]
     cov[2, 1] = cov[1, 2]
-    c0 /= count
-    c1 /= count
-    c2 /= count
-    if count == 1.0:  # one tied cell (the usual case): it is the centroid, exactly (integer sums)
+    # The tied set (mass >= (1 - rtol) max): its size and index sums, in integers (exact in any order).
+    level = (1.0 - rtol) * peak
+    count = 0
+    c0 = 0
+    c1 = 0
+    c2 = 0
+    for i in range(i0, i1):
+        for j in range(j0, j1):
+            row = pdf[i, j]
+            tied = 0
+            tk = 0
+            for k in range(k0, k1):
+                e = 1 if row[k] >= level else 0
+                tied += e
+                tk += e * k
+            count += tied
+            c0 += tied * i
+            c1 += tied * j
+            c2 += tk
+    if count == 1:  # one tied cell (the usual case): it is the centroid
         best = np.empty(3, dtype=np.int64)
-        best[0] = np.int64(c0)
-        best[1] = np.int64(c1)
-        best[2] = np.int64(c2)
+        best[0] = c0
+        best[1] = c1
+        best[2] = c2
     else:
-        best = _nearest_tied(pdf, bbox, level, c0, c1, c2)
+        best = _nearest_tied(pdf, bbox, level, c0 / count, c1 / count, c2 / count)
     return total, mean, cov, plogp, peak, best
 
 
@@ -551,7 +594,7 @@ def compress_stats_numpy(pdf, bbox, lower, resolution, with_plogp, rtol):
 
 
 # ---------------------------------------------------------------------------------------------
-@njit(cache=True, fastmath=True)
+@njit(cache=True)
 def mass_above(pdf, bbox, level):
     """(mass of the cells of ``bbox`` whose mass exceeds ``level``, total mass of ``bbox``), in one pass
     (for highest-density regions)."""

@@ -133,11 +133,10 @@ def test_rollout_is_the_one_before_the_shortcuts(name):
 @pytest.mark.parametrize("name", ["gmm-switching", "greedy", "spiral"])
 def test_agent_kernel_gives_the_public_methods_results(name):
     """act() runs the agent's step kernel, the public methods call each component's kernel: the same
-    kernels, but the filter's fast-math reductions may round differently where a kernel is compiled
-    into another (the agent's step), so the last bits may differ."""
+    kernels in strict IEEE arithmetic, so the same floats wherever they are compiled."""
     fast, public = agent_rollout(POLICIES[name]()), public_rollout(POLICIES[name]())
     for key in fast:
-        np.testing.assert_allclose(fast[key], public[key], rtol=1e-12, atol=1e-12, err_msg=key)
+        np.testing.assert_array_equal(fast[key], public[key], err_msg=key)
     assert np.count_nonzero(fast["feature"]) > 0 or name.startswith("gmm")
 
 
