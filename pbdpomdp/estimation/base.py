@@ -15,7 +15,13 @@ import numpy as np
 
 from pbdpomdp.world import Box
 
-__all__ = ["Belief", "Filter", "Grid", "check_velocity", "check_dt", "check_feature", "check_filter_options"]
+__all__ = ["Belief", "ENTROPY_KINDS", "Filter", "Grid", "check_velocity", "check_dt", "check_feature",
+           "check_filter_options"]
+
+#: How a belief's entropy H may be computed: "gaussian" (of the fitted covariance) or "exact" (of the
+#: grid histogram). Defined here, below :mod:`~pbdpomdp.estimation.compress` (which computes them), so
+#: that validating a filter's options does not import the module that imports this one.
+ENTROPY_KINDS = ("gaussian", "exact")
 
 
 def _frozen_copy(array: np.ndarray, shape: tuple[int, ...], name: str) -> np.ndarray:
@@ -269,8 +275,6 @@ def check_feature(feature: int) -> int:
 def check_filter_options(entropy: str, recover_threshold: float, recovery_std: float,
                          measurement_length: float | None) -> None:
     """Validate the options every grid-compressed filter shares (ValueError naming the option)."""
-    from pbdpomdp.estimation.compress import ENTROPY_KINDS
-
     if entropy not in ENTROPY_KINDS:
         raise ValueError(f"entropy must be one of {ENTROPY_KINDS}, got {entropy!r}")
     if not (np.isfinite(recover_threshold) and 0.0 <= recover_threshold < 1.0):
