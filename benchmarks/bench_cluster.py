@@ -11,7 +11,7 @@ import time
 
 from distributed import LocalCluster
 
-from pbdpomdp.policy.baselines import make_policy
+from pbdpomdp.policy import registry as policy_registry
 from pbdpomdp.studies import exp1
 from pbdpomdp.studies.runner import Runner
 from pbdpomdp.studies.search import RolloutSettings, rollout_tasks
@@ -27,7 +27,7 @@ def throughput(n_workers: int, tasks) -> tuple[float, dict]:
 
 
 def main() -> None:
-    policies = {"Greedy": make_policy("greedy"), "Spiral": make_policy("spiral")}
+    policies = {"Greedy": policy_registry.make("greedy"), "Spiral": policy_registry.make("spiral")}
     tasks = rollout_tasks("bench", exp1.conditions(), policies, 4, RolloutSettings(max_steps=2000))
     one, results_one = throughput(1, tasks)
     two, results_two = throughput(2, tasks)

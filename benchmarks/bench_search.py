@@ -25,7 +25,7 @@ import time
 import numpy as np
 
 from pbdpomdp.envs import _contact as C
-from pbdpomdp.envs.registry import make_env
+from pbdpomdp.envs import registry as env_registry
 from pbdpomdp.estimation.scripted import _step as scripted_step
 from pbdpomdp.world import feature_from_wrench
 
@@ -36,7 +36,7 @@ def commands(n: int, seed: int = 0) -> np.ndarray:
 
 
 def time_env(n: int) -> float:
-    env = make_env("search", termination="budget", max_steps=10**9, start=(0.01, 0.15, 0.0), seed=1)
+    env = env_registry.make("search", termination="budget", max_steps=10**9, start=(0.01, 0.15, 0.0), seed=1)
     env.reset()
     cmds = commands(n)
     for c in cmds[:200]:  # warm-up (numba caches)
@@ -48,7 +48,7 @@ def time_env(n: int) -> float:
 
 
 def time_kernel(n: int) -> float:
-    env = make_env("search", termination="budget", start=(0.01, 0.15, 0.0), seed=1)
+    env = env_registry.make("search", termination="budget", start=(0.01, 0.15, 0.0), seed=1)
     env.reset()
     args = (env._lower, env._upper, env._tips, env._work, env._holes, env._params)
     noise = np.random.default_rng(2).standard_normal((n, C.N_NOISE))
@@ -62,7 +62,7 @@ def time_kernel(n: int) -> float:
 
 
 def time_world_queries(n: int) -> float:
-    env = make_env("search", termination="budget", start=(0.01, 0.15, 0.0), seed=1)
+    env = env_registry.make("search", termination="budget", start=(0.01, 0.15, 0.0), seed=1)
     world = env.world
     x = np.array([0.01, 0.15, 0.0])
     wrench = np.array([3.0, 0.1, 0.0, 0.0, 0.0, 0.0])

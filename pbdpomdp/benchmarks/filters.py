@@ -2,7 +2,7 @@
 
 The question (§4.3: "a PMF is able to capture such non-gaussianity whilst remaining fully
 deterministic") is what the grid buys and costs on the same searches. Every registered filter
-(:data:`pbdpomdp.estimation.registry.FILTERS`) runs over the same fixed, seeded set of scripted
+(:func:`pbdpomdp.estimation.registry.names`) runs over the same fixed, seeded set of scripted
 searches from the start region (:mod:`pbdpomdp.estimation.scripted`: approach, wall contact, edge
 following, socket), with the same motion and measurement models:
 
@@ -44,7 +44,7 @@ import numpy as np
 
 from pbdpomdp.benchmarks.pmf import _stencil
 from pbdpomdp.estimation import TWO_SIGMA_MASS, Grid, PointMassFilter
-from pbdpomdp.estimation.registry import make_filter
+from pbdpomdp.estimation import registry as filter_registry
 from pbdpomdp.estimation.scripted import Move, ScriptedPath, run_script
 from pbdpomdp.world import Box, World
 
@@ -159,7 +159,7 @@ def run_case(case: Case, world: World, paths: list[tuple[str, ScriptedPath]], *,
     times, errors, nll, outside, final_errors, localised = [], [], [], [], [], []
     recoveries = 0
     seeds = np.random.SeedSequence(seed).spawn(len(paths))
-    f = make_filter(case.name, world, **case.options)
+    f = filter_registry.make(case.name, world=world, **case.options)
     for (family, path), path_seed in zip(paths, seeds):
         f.reset(PRIOR, np.random.default_rng(path_seed))
         step_times = np.empty(len(path.features))
@@ -227,7 +227,7 @@ def operation_costs(case: Case, world: World, repeats: int) -> dict:
     rng = np.random.default_rng(SEED)
     if case.name == "particle":
         grid = case.options["grid"]
-        f = make_filter(case.name, world, **case.options, measurement_length=0.0, ess_threshold=0.0)
+        f = filter_registry.make(case.name, world=world, **case.options, measurement_length=0.0, ess_threshold=0.0)
         f.reset(Box(grid.lower, grid.upper), rng)  # particles everywhere: both features are explained
         v = np.array([0.0, SPEED, 0.0])
         costs = {
@@ -241,7 +241,7 @@ def operation_costs(case: Case, world: World, repeats: int) -> dict:
     else:
         grid = case.options["grid"]
         whole = Box(grid.lower, grid.upper)
-        f = make_filter(case.name, world, **case.options, measurement_length=0.0, noise_batch=0.0)
+        f = filter_registry.make(case.name, world=world, **case.options, measurement_length=0.0, noise_batch=0.0)
         f.reset(whole, rng)
         cell = np.array([grid.resolution / DT, 0.0, 0.0])  # one whole cell per step: a shift every time
         costs = {

@@ -1,50 +1,51 @@
-"""Environments registered by name (ARCHITECTURE house rule 10): ``make_env(name, **options)``.
+"""Environments registered by name (ARCHITECTURE house rule 10): ``make(name, **options)``.
 
-Factories are imported lazily, so asking for the kinematic search world never imports MuJoCo.
+The registry's shape is the same in every layer (:mod:`pbdpomdp._registry`). The factories import
+their environment module when called, so asking for the kinematic search world never imports MuJoCo.
 """
 from __future__ import annotations
 
-import importlib
+from functools import partial
 from typing import Any, Callable
 
-__all__ = ["make_env", "register_env", "env_names"]
+from pbdpomdp._registry import Registry
 
-# name -> (module, attribute, whether the factory takes the name as its first argument)
-_LAZY: dict[str, tuple[str, str, bool]] = {
-    "search": ("pbdpomdp.envs.search", "make_search_env", False),
-    "kuka-socket": ("pbdpomdp.envs.kuka", "make_env", True),
-    "handheld-socket": ("pbdpomdp.envs.kuka", "make_env", True),
-}
-_FACTORIES: dict[str, Callable[..., Any]] = {}
+__all__ = ["make", "names", "register"]
 
 
-def register_env(name: str, factory: Callable[..., Any]) -> None:
-    """Register ``factory(**options) -> dm_env.Environment`` under ``name`` (ValueError if taken)."""
-    if not isinstance(name, str) or not name:
-        raise ValueError(f"name must be a non-empty string, got {name!r}")
-    if name in _FACTORIES or name in _LAZY:
-        raise ValueError(f"environment name {name!r} is already registered")
-    if not callable(factory):
-        raise ValueError(f"factory for {name!r} must be callable")
-    _FACTORIES[name] = factory
+def _search(**options: Any) -> Any:
+    """The kinematic search world (:func:`pbdpomdp.envs.search.make_search_env`)."""
+    from pbdpomdp.envs.search import make_search_env
+
+    return make_search_env(**options)
 
 
-def env_names() -> tuple[str, ...]:
-    """Every registered environment name."""
-    return tuple(sorted(set(_LAZY) | set(_FACTORIES)))
+def _kuka(name: str, **options: Any) -> Any:
+    """The MuJoCo environment ``name`` of :mod:`pbdpomdp.envs.kuka` (needs the ``robot`` extra)."""
+    from pbdpomdp.envs.kuka import make_env
+
+    return make_env(name, **options)
 
 
-def make_env(name: str, **options: Any) -> Any:
+_ENVIRONMENTS = Registry("environment", {"search": _search, "kuka-socket": partial(_kuka, "kuka-socket"),
+                                         "handheld-socket": partial(_kuka, "handheld-socket")})
+
+
+def names() -> tuple[str, ...]:
+    """Every registered environment name, sorted."""
+    return _ENVIRONMENTS.names()
+
+
+def make(name: str, **options: Any) -> Any:
     """Build the environment registered as ``name`` with ``options`` (see each factory's docstring).
 
-    ``make_env("search", socket="B", termination="connect", seed=3)`` builds the kinematic search world
+    ``make("search", socket="B", termination="connect", seed=3)`` builds the kinematic search world
     (:func:`pbdpomdp.envs.search.make_search_env`); ``"kuka-socket"`` and ``"handheld-socket"`` build the
-    MuJoCo environments of :mod:`pbdpomdp.envs.kuka` (needs the ``robot`` extra).
+    MuJoCo environments of :mod:`pbdpomdp.envs.kuka` (:func:`pbdpomdp.envs.kuka.make_env`).
     """
-    if name in _FACTORIES:
-        return _FACTORIES[name](**options)
-    if name not in _LAZY:
-        raise ValueError(f"unknown environment name {name!r}; known: {', '.join(env_names())}")
-    module, attribute, takes_name = _LAZY[name]
-    factory = getattr(importlib.import_module(module), attribute)
-    return factory(name, **options) if takes_name else factory(**options)
+    return _ENVIRONMENTS.make(name, **options)
+
+
+def register(name: str, factory: Callable[..., Any]) -> None:
+    """Register ``factory(**options) -> dm_env.Environment`` under ``name`` (ValueError if taken)."""
+    _ENVIRONMENTS.register(name, factory)

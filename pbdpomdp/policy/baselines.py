@@ -1,4 +1,4 @@
-r"""Baseline search policies and the registry of every policy (ARCHITECTURE house rule 10).
+r"""Baseline search policies.
 
 All act on the socket-frame belief ``b = [x_map, H]`` (the socket centre is the origin, the wall
 surface is x = 0) and return a unit direction; the controller of :mod:`pbdpomdp.policy.control`
@@ -17,13 +17,12 @@ turns it into a velocity.
 * :class:`NoisyGreedyDemonstrator` — Greedy plus a temporally correlated (Ornstein-Uhlenbeck)
   perturbation, the explorative teacher of the Q-Greedy data (§4.6.3).
 
-``make_policy(name, **options)`` builds any registered policy, including ``"gmm"``
-(:class:`~pbdpomdp.policy.control.GMMPolicy`, from ``model=`` or ``path=``).
+The registry of every policy, ``make(name, **options)``, is :mod:`pbdpomdp.policy.registry`.
 """
 from __future__ import annotations
 
 import math
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -35,9 +34,6 @@ __all__ = [
     "NoisyGreedyDemonstrator",
     "RandomPolicy",
     "SpiralPolicy",
-    "make_policy",
-    "policy_names",
-    "register_policy",
 ]
 
 _MINUS_X = np.array([-1.0, 0.0, 0.0])
@@ -195,53 +191,14 @@ class NoisyGreedyDemonstrator(BasePolicy):
         return PolicyKernel(BK.KIND_NOISY_GREEDY, self._params, _NO_INTS, self._perturbation, normals=True)
 
 
-def _make_gmm(model: Any = None, path: Any = None, **options: Any) -> BasePolicy:
-    """``GMMPolicy(model, **options)``, or the policy saved at ``path`` (options override its settings)."""
-    from pbdpomdp.policy.control import GMMPolicy
-
-    if (model is None) == (path is None):
-        raise ValueError("the 'gmm' policy needs exactly one of model=GaussianMixture or path=POLICY.npz")
-    if path is None:
-        return GMMPolicy(model, **options)
-    saved = GMMPolicy.load(path)
-    settings = dict(velocity_indices=saved.velocity_indices, belief_indices=saved.belief_indices,
-                    mode_threshold=saved.mode_threshold, metadata=saved.metadata)
-    return GMMPolicy(saved.model, **{**settings, **options})
+# The registry moved to pbdpomdp.policy.registry; its old names here are aliases for the callers
+# that still import them from this module.
+_REGISTRY_ALIASES = {"make_policy": "make", "policy_names": "names", "register_policy": "register"}
 
 
-_REGISTRY: dict[str, Callable[..., Any]] = {
-    "greedy": GreedyPolicy,
-    "spiral": SpiralPolicy,
-    "random": RandomPolicy,
-    "noisy-greedy": NoisyGreedyDemonstrator,
-    "gmm": _make_gmm,
-}
+def __getattr__(name: str) -> Any:
+    if name in _REGISTRY_ALIASES:  # imported on first use: pbdpomdp.policy.registry imports this module
+        from pbdpomdp.policy import registry
 
-
-def register_policy(name: str, factory: Callable[..., Any]) -> None:
-    """Register ``factory(**options) -> Policy`` under ``name`` (ValueError if taken)."""
-    if not isinstance(name, str) or not name:
-        raise ValueError(f"name must be a non-empty string, got {name!r}")
-    if name in _REGISTRY:
-        raise ValueError(f"policy name {name!r} is already registered")
-    if not callable(factory):
-        raise ValueError(f"factory for {name!r} must be callable")
-    _REGISTRY[name] = factory
-
-
-def policy_names() -> tuple[str, ...]:
-    """Every registered policy name."""
-    return tuple(sorted(_REGISTRY))
-
-
-def make_policy(name: str, **options: Any) -> Any:
-    """Build the policy registered as ``name`` with ``options`` (the class's constructor arguments).
-
-    ``make_policy("spiral", pitch=0.01)``; ``make_policy("gmm", path="policy.npz")``.
-    """
-    if name not in _REGISTRY:
-        raise ValueError(f"unknown policy name {name!r}; known: {', '.join(policy_names())}")
-    try:
-        return _REGISTRY[name](**options)
-    except TypeError as error:
-        raise ValueError(f"bad options for policy {name!r}: {error}") from None
+        return getattr(registry, _REGISTRY_ALIASES[name])
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

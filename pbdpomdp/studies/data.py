@@ -63,11 +63,11 @@ def worst_teachers(config: SearchStudyConfig, n: int = 2, n_jobs: int = 1) -> li
 
 def q_greedy_demonstrations(config: Config, runner: Runner | None) -> DemoSet:
     """The noisy Greedy demonstrator's searches as demonstrations with beliefs (goal: the socket found)."""
-    from pbdpomdp.policy.baselines import make_policy
+    from pbdpomdp.policy import registry as policy_registry
 
     start = exp1.conditions()[0]
     tasks = [Task((STUDY, "q-greedy-demo", "noisy-greedy", f"{i:04d}"), search_rollout,
-                  {"policy": make_policy("noisy-greedy"), "settings": config.settings, "record": True,
+                  {"policy": policy_registry.make("noisy-greedy"), "settings": config.settings, "record": True,
                    "condition": dataclasses.replace(start, name="start-region", start=None)})
              for i in range(config.greedy_searches)]
     plain = Runner(workers=runner.workers, scheduler=runner.scheduler) if runner else Runner()

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from pbdpomdp.envs import _contact as C
-from pbdpomdp.envs.registry import env_names, make_env
+from pbdpomdp.envs import registry as env_registry
 from pbdpomdp.envs.search import OBSERVATION_KEYS, SearchConfig, SearchEnv
 from pbdpomdp.world import HOLE_RADIUS, PLUG_TIPS, World, feature_from_wrench
 
@@ -162,7 +162,7 @@ def quiet(**fields):
     """A noise-free world (to check the force model exactly)."""
     zero = dict(force_noise=0.0, torque_noise=0.0, force_bias=0.0, torque_bias=0.0, velocity_noise=0.0,
                 angular_noise=0.0)
-    return make_env("search", **{**zero, **fields})
+    return env_registry.make("search", **{**zero, **fields})
 
 
 def test_pressing_on_the_wall_holds_three_newtons_after_a_ramp():
@@ -224,7 +224,7 @@ def test_connection_terminates_with_the_reward():
 
 
 def test_budget_truncates_and_step_after_last_resets():
-    env = make_env("search", termination="budget", max_steps=5, seed=3)
+    env = env_registry.make("search", termination="budget", max_steps=5, seed=3)
     ts = env.reset()
     for _ in range(5):
         ts = env.step(np.zeros(3))
@@ -233,7 +233,7 @@ def test_budget_truncates_and_step_after_last_resets():
 
 
 def test_measured_velocity_tracks_the_displacement():
-    env = make_env("search", termination="budget", seed=4, start=(0.3, 0.0, 0.1))
+    env = env_registry.make("search", termination="budget", seed=4, start=(0.3, 0.0, 0.1))
     ts = env.reset()
     positions, velocities = [ts.observation["true_position"]], []
     for _ in range(400):
@@ -248,7 +248,7 @@ def test_measured_velocity_tracks_the_displacement():
 
 def test_random_walk_never_enters_a_solid():
     for socket in "ABC":
-        env = make_env("search", socket=socket, termination="budget", seed=7, start=(0.06, 0.02, 0.03))
+        env = env_registry.make("search", socket=socket, termination="budget", seed=7, start=(0.06, 0.02, 0.03))
         env.reset()
         rng = np.random.default_rng(8)
         positions = []
@@ -274,17 +274,17 @@ def rollout(env, steps, seed=0):
 
 @pytest.mark.parametrize("options", CONFIGS)
 def test_conformance_determinism_specs_and_no_mutation(options):
-    assert "search" in env_names()
-    a = rollout(make_env("search", seed=11, **options), 400)
-    b = rollout(make_env("search", seed=11, **options), 400)
-    c = rollout(make_env("search", seed=12, **options), 400)
+    assert "search" in env_registry.names()
+    a = rollout(env_registry.make("search", seed=11, **options), 400)
+    b = rollout(env_registry.make("search", seed=11, **options), 400)
+    c = rollout(env_registry.make("search", seed=12, **options), 400)
     assert len(a) == len(b)
     for x, y in zip(a, b):
         assert x.step_type == y.step_type and x.reward == y.reward and x.discount == y.discount
         for key in OBSERVATION_KEYS:
             np.testing.assert_array_equal(x.observation[key], y.observation[key])
     assert not np.array_equal(a[-1].observation["wrench"], c[min(len(c), len(a)) - 1].observation["wrench"])
-    env = make_env("search", seed=11, **options)
+    env = env_registry.make("search", seed=11, **options)
     spec = env.observation_spec()
     assert set(spec) == set(OBSERVATION_KEYS)
     ts = env.reset()
@@ -313,7 +313,7 @@ def test_conformance_determinism_specs_and_no_mutation(options):
     ("fast", "action"),
 ])
 def test_bad_actions_are_refused(action, message):
-    env = make_env("search")
+    env = env_registry.make("search")
     env.reset()
     before = env._state.copy()
     with pytest.raises(ValueError, match=message):
@@ -334,18 +334,18 @@ def test_bad_actions_are_refused(action, message):
 ])
 def test_bad_configs_are_refused(options, message):
     with pytest.raises(ValueError, match=message):
-        make_env("search", **options)
+        env_registry.make("search", **options)
 
 
 def test_unknown_env_name_and_config_round_trip():
     with pytest.raises(ValueError, match="unknown environment"):
-        make_env("no-such-world")
+        env_registry.make("no-such-world")
     config = SearchConfig(socket="B", socket_position=(0.1, -0.05), start=None, termination="connect")
     assert SearchConfig.from_json(config.to_json()) == config
     assert config.world == World.default("B").with_socket_at(0.1, -0.05)
     with pytest.raises(ValueError, match="start"):
-        make_env("search").reset(start=np.array([-0.005, 0.1, -0.01]))  # inside the wall
-    assert isinstance(make_env("search"), dm_env.Environment)
+        env_registry.make("search").reset(start=np.array([-0.005, 0.1, -0.01]))  # inside the wall
+    assert isinstance(env_registry.make("search"), dm_env.Environment)
 
 
 def test_workspace_bound_on_the_wall_plane_does_not_let_the_plug_under_the_socket():
@@ -353,7 +353,7 @@ def test_workspace_bound_on_the_wall_plane_does_not_let_the_plug_under_the_socke
     # front of it, so the socket (whose back face lies on that plane) still blocks it.
     for workspace in (((0.0, -0.7, -0.5), (0.8, 0.7, 0.5)), None):
         options = {} if workspace is None else {"workspace": workspace}
-        env = make_env("search", termination="budget", start=(0.0014, 0.0068, 0.05), **options)
+        env = env_registry.make("search", termination="budget", start=(0.0014, 0.0068, 0.05), **options)
         env.reset()
         env.step(np.array([-0.16, -0.02, -0.023]))
         for _ in range(300):
@@ -410,11 +410,11 @@ def test_float_norm_of_a_step_is_np_linalg_norm():
 
 
 def test_search_rollout_distance_is_the_sum_of_norms():
-    from pbdpomdp.policy.baselines import make_policy
+    from pbdpomdp.policy import registry as policy_registry
     from pbdpomdp.studies.search import Condition, RolloutSettings, search_rollout
 
     condition = Condition("near", (0.02, 0.15, 0.1), (0.0, 0.1, 0.05), (0.05, 0.2, 0.15))
-    result = search_rollout({"policy": make_policy("greedy"), "condition": condition, "settings": RolloutSettings(max_steps=600), "record": True},
+    result = search_rollout({"policy": policy_registry.make("greedy"), "condition": condition, "settings": RolloutSettings(max_steps=600), "record": True},
                             np.random.default_rng(2))
     positions = result["recording"]["true_position"]
     distance, first_contact = 0.0, None

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from pbdpomdp.estimation import Filter, Grid
-from pbdpomdp.estimation.registry import FILTERS, make_filter
+from pbdpomdp.estimation import registry
 from pbdpomdp.world import Box, World
 
 WORLD = World.default("A")
@@ -21,7 +21,7 @@ FEATURES = [0] * 20 + [1] * 40 + [0] * 10
 
 
 def build(name):
-    return make_filter(name, WORLD, grid=GRID, **OPTIONS.get(name, {}))
+    return registry.make(name, world=WORLD, grid=GRID, **OPTIONS.get(name, {}))
 
 
 def run(f, seed=0, steps=len(FEATURES)):
@@ -41,14 +41,20 @@ def snapshot(f):
 
 
 def test_registry_lists_every_filter_and_refuses_unknown_names():
-    assert set(FILTERS) == {"pmf", "pmf-active", "particle"}
-    with pytest.raises(ValueError, match="name"):
-        make_filter("kalman", WORLD)
-    assert make_filter("pmf-active", WORLD, grid=GRID).active_threshold > 0
-    assert make_filter("pmf", WORLD, grid=GRID).active_threshold == 0
+    assert registry.names() == ("particle", "pmf", "pmf-active")
+    with pytest.raises(ValueError, match="unknown filter name 'kalman'; known: particle, pmf, pmf-active"):
+        registry.make("kalman", world=WORLD)
+    with pytest.raises(ValueError, match="bad options for filter 'pmf'.*world"):
+        registry.make("pmf", grid=GRID)
+    with pytest.raises(ValueError, match="bad options for filter 'particle'.*wobble"):
+        registry.make("particle", world=WORLD, wobble=3)
+    with pytest.raises(ValueError, match="already registered"):
+        registry.register("pmf", lambda world: None)
+    assert registry.make("pmf-active", world=WORLD, grid=GRID).active_threshold > 0
+    assert registry.make("pmf", world=WORLD, grid=GRID).active_threshold == 0
 
 
-@pytest.mark.parametrize("name", FILTERS)
+@pytest.mark.parametrize("name", registry.names())
 def test_protocol_shapes_and_normalisation(name):
     f = build(name)
     assert isinstance(f, Filter)
@@ -73,7 +79,7 @@ def test_protocol_shapes_and_normalisation(name):
     np.testing.assert_array_equal(belief.as_vector(), before)
 
 
-@pytest.mark.parametrize("name", FILTERS)
+@pytest.mark.parametrize("name", registry.names())
 def test_seeded_determinism(name):
     np.testing.assert_array_equal(run(build(name), seed=3), run(build(name), seed=3))
     # A reset restarts the same filter object exactly.
@@ -82,7 +88,7 @@ def test_seeded_determinism(name):
     np.testing.assert_array_equal(run(f, seed=4), first)
 
 
-@pytest.mark.parametrize("name", FILTERS)
+@pytest.mark.parametrize("name", registry.names())
 def test_inputs_are_not_mutated(name):
     f = build(name)
     prior = np.zeros(GRID.shape)
@@ -123,7 +129,7 @@ BAD_CALLS = [
 ]
 
 
-@pytest.mark.parametrize("name", FILTERS)
+@pytest.mark.parametrize("name", registry.names())
 def test_bad_input_is_refused_and_leaves_the_state_unchanged(name):
     f, twin = build(name), build(name)
     for g in (f, twin):  # the same history up to here

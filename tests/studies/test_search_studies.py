@@ -10,7 +10,7 @@ import pytest
 from pbdpomdp.cli import main
 from pbdpomdp.envs.search import SearchConfig, SearchEnv
 from pbdpomdp.estimation import PointMassFilter
-from pbdpomdp.policy.baselines import make_policy
+from pbdpomdp.policy import registry as policy_registry
 from pbdpomdp.studies import exp1, exp2, exp3, generalisation
 from pbdpomdp.studies.runner import Runner
 from pbdpomdp.studies.search import (Condition, RolloutSettings, search_grid, search_rollout, search_workspace,
@@ -18,7 +18,7 @@ from pbdpomdp.studies.search import (Condition, RolloutSettings, search_grid, se
 from pbdpomdp.world import Box, World
 
 SHORT = RolloutSettings(max_steps=1500, min_speed=0.05, max_speed=0.1)
-STAND_INS = {"GMM": make_policy("spiral"), "Q-EM": make_policy("greedy")}
+STAND_INS = {"GMM": policy_registry.make("spiral"), "Q-EM": policy_registry.make("greedy")}
 
 
 def small_config(**changes):
@@ -26,7 +26,7 @@ def small_config(**changes):
 
 
 def test_greedy_rollout_reaches_the_socket_from_the_center():
-    result = search_rollout({"policy": make_policy("greedy"), "condition": Condition("Center", start(0.0)),
+    result = search_rollout({"policy": policy_registry.make("greedy"), "condition": Condition("Center", start(0.0)),
                              "settings": SHORT}, np.random.default_rng(0))
     assert result["success"] and 0.43 < result["distance"] < 0.9
     assert result["first_contact"] is not None and abs(result["first_contact"][0]) < 0.02
@@ -143,7 +143,7 @@ def test_a_results_folder_of_other_conditions_is_refused_not_resumed(tmp_path):
     from pbdpomdp.studies.runner import StoreMismatch
     from pbdpomdp.studies.search import run_conditions
 
-    policies = {"Greedy": make_policy("greedy")}
+    policies = {"Greedy": policy_registry.make("greedy")}
     short = RolloutSettings(max_steps=50)
     store = tmp_path / "rollouts"
     case = Condition("Case 1", start(0.0), believed=start(0.35))

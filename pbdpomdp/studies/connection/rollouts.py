@@ -200,13 +200,13 @@ def robot_rollout(params: dict, rng: np.random.Generator) -> dict:
     Returns a JSON-able dict: distance (from the first socket contact, m; NaN if never touched),
     connected, edge, times, failed (the simulation went unstable) and the strided true path.
     """
-    from pbdpomdp.envs.registry import make_env
+    from pbdpomdp.envs import registry as env_registry
     from pbdpomdp.policy.control import SearchAgent
 
     settings: ConnectionSettings = params["settings"]
     world = World.default(params["socket"])
     env_rng, agent_rng, omega_rng = rng.spawn(3)
-    env = make_env("kuka-socket", socket=params["socket"], start=settings.start(world), termination="connect",
+    env = env_registry.make("kuka-socket", socket=params["socket"], start=settings.start(world), termination="connect",
                    seed=env_rng, time_limit=settings.time_limit, model_config=settings.model_config())
     filt = settings.filter(world)
     agent = SearchAgent(filt, params["policy"], settings.controller(), world)
@@ -238,13 +238,13 @@ def teacher_rollout(params: dict, rng: np.random.Generator) -> dict:
     ``params``: "teacher" (int), "trial" (int, 0-based: practice), "socket", "settings", "record"
     (bool: keep the contact samples for π_θ2 as "samples", rows of time, velocity, ω, φ, feature).
     """
-    from pbdpomdp.envs.registry import make_env
+    from pbdpomdp.envs import registry as env_registry
     from pbdpomdp.envs.teachers import GROUPS, make_teacher
 
     settings: ConnectionSettings = params["settings"]
     world = World.default(params["socket"])
     env_rng, teacher_rng = rng.spawn(2)
-    env = make_env("handheld-socket", socket=params["socket"], start=settings.start(world), termination="connect",
+    env = env_registry.make("handheld-socket", socket=params["socket"], start=settings.start(world), termination="connect",
                    seed=env_rng, time_limit=settings.teacher_time_limit, model_config=settings.model_config())
     teacher = make_teacher(int(params["teacher"]))
     teacher.reset(env.world, teacher_rng, trial=int(params["trial"]), prior=settings.prior(world), dt=_CONTROL_DT,
