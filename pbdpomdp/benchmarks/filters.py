@@ -48,7 +48,7 @@ from pbdpomdp.estimation import registry as filter_registry
 from pbdpomdp.estimation.scripted import Move, ScriptedPath, run_script
 from pbdpomdp.world import Box, World
 
-__all__ = ["Case", "search_paths", "run", "format_table", "save_plots"]
+__all__ = ["Case", "search_paths", "run", "format_table", "log_log_slope"]
 
 log = logging.getLogger(__name__)
 
@@ -254,7 +254,8 @@ def operation_costs(case: Case, world: World, repeats: int) -> dict:
     return {"label": case.label, "filter": case.name, "size": case.size, "unit": case.unit, **costs}
 
 
-def _slope(sizes: Iterable[float], times: Iterable[float]) -> float:
+def log_log_slope(sizes: Iterable[float], times: Iterable[float]) -> float:
+    """Slope of log(times) against log(sizes) by least squares (NaN below two points)."""
     sizes, times = np.log(np.asarray(list(sizes), float)), np.log(np.asarray(list(times), float))
     return float(np.polyfit(sizes, times, 1)[0]) if len(sizes) >= 2 else float("nan")
 
@@ -267,11 +268,11 @@ def slopes(costs: list[dict], results: list[dict]) -> dict:
         steps = [r for r in results if r["filter"] == name]
         out[name] = {
             "unit": unit,
-            "full_update": _slope([r["size"] for r in rows], [r["update_ms"] for r in rows]),
-            "full_predict": _slope([r["size"] for r in rows], [r["predict_ms"] for r in rows]),
-            "full_step": _slope([r["size"] for r in rows], [r["update_ms"] + r["predict_ms"] for r in rows]),
-            "step_mean": _slope([r["size"] for r in steps], [r["time_mean_ms"] for r in steps]),
-            "step_median": _slope([r["size"] for r in steps], [r["time_median_ms"] for r in steps]),
+            "full_update": log_log_slope([r["size"] for r in rows], [r["update_ms"] for r in rows]),
+            "full_predict": log_log_slope([r["size"] for r in rows], [r["predict_ms"] for r in rows]),
+            "full_step": log_log_slope([r["size"] for r in rows], [r["update_ms"] + r["predict_ms"] for r in rows]),
+            "step_mean": log_log_slope([r["size"] for r in steps], [r["time_mean_ms"] for r in steps]),
+            "step_median": log_log_slope([r["size"] for r in steps], [r["time_median_ms"] for r in steps]),
         }
     return out
 
@@ -482,6 +483,8 @@ def run(quick: bool = False, progress: bool = False, out_dir: Path | str | None 
         "results": results, "operation_costs": costs, "slopes": slopes(costs, results),
         "peers": peer_rows, "equal_time": equal_time_verdicts(results),
     }
+    from pbdpomdp.benchmarks.figures import save_plots
+
     figures["plots"] = [str(p) for p in save_plots(figures, Path("filters-bench") if out_dir is None else Path(out_dir))]
     figures["wall_time_s"] = time.perf_counter() - started
     return _json_safe(figures)
@@ -495,58 +498,6 @@ def _json_safe(value):
     if isinstance(value, float) and not np.isfinite(value):
         return None
     return value
-
-
-def save_plots(figures: dict, out_dir: Path) -> list[Path]:
-    """Time per step against size (log-log, slopes in the legend) and accuracy against time, as PNG."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    out_dir.mkdir(parents=True, exist_ok=True)
-    results, costs = figures["results"], figures["operation_costs"]
-    fig = Figure(figsize=(11, 4.5))
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(1, 2)
-    for ax, unit in zip(axes, ("cells", "particles")):
-        for name, marker in (("pmf", "o"), ("pmf-active", "s"), ("particle", "^")):
-            rows = [c for c in costs if c["filter"] == name and c["unit"] == unit]
-            steps = [r for r in results if r["filter"] == name and r["unit"] == unit]
-            if not rows:
-                continue
-            sizes = [r["size"] for r in rows]
-            full = [r["predict_ms"] + r["update_ms"] for r in rows]
-            ax.loglog(sizes, full, marker + "-", label=f"{name}: full predict + update (slope {_slope(sizes, full):.2f})")
-            ax.loglog([r["size"] for r in steps], [r["time_mean_ms"] for r in steps], marker + "--",
-                      label=f"{name}: mean step as used (slope {_slope([r['size'] for r in steps], [r['time_mean_ms'] for r in steps]):.2f})")
-        ax.set_xlabel(unit)
-        ax.set_ylabel("time (ms)")
-        ax.legend(fontsize=7)
-        ax.grid(True, which="both", alpha=0.3)
-    fig.suptitle("Cost against size (log-log)")
-    fig.tight_layout(rect=(0, 0, 1, 0.95))
-    scaling = out_dir / "filters_scaling.png"
-    fig.savefig(scaling, dpi=120)
-
-    fig = Figure(figsize=(15, 4.5))
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(1, 3)
-    for ax, key, ylabel in ((axes[0], "map_error_median_m", "median MAP error (m)"),
-                            (axes[1], "map_error_after_edge_median_m", "median MAP error after the first edge (m)"),
-                            (axes[2], "nll_median", "median NLL of the truth (nats)")):
-        for name, marker in (("pmf", "o"), ("pmf-active", "s"), ("particle", "^")):
-            rows = [r for r in results if r["filter"] == name and r[key] is not None and np.isfinite(r[key])]
-            ax.semilogx([r["time_mean_ms"] for r in rows], [r[key] for r in rows], marker + "-", label=name)
-            for r in rows:
-                ax.annotate(r["label"].split(" ", 1)[1], (r["time_mean_ms"], r[key]), fontsize=7)
-        ax.set_xlabel("mean time per step (ms)")
-        ax.set_ylabel(ylabel)
-        ax.legend(fontsize=8)
-        ax.grid(True, which="both", alpha=0.3)
-    fig.suptitle("Accuracy against time per step")
-    fig.tight_layout(rect=(0, 0, 1, 0.95))
-    accuracy = out_dir / "filters_accuracy.png"
-    fig.savefig(accuracy, dpi=120)
-    return [scaling, accuracy]
 
 
 def _cm_or_nats(key: str, value) -> str:

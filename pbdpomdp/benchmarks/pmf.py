@@ -118,14 +118,19 @@ def bench_grid(grid: Grid, name: str, steps: int, peer_steps: int, world: World)
 
 
 def run(quick: bool = False, progress: bool = False) -> dict:
-    """Run the benchmark; ``quick`` uses fewer steps. Returns JSON-able figures."""
+    """Run the benchmark; ``quick`` uses fewer steps, ``progress`` shows a progress bar (tqdm, on stderr).
+
+    Returns JSON-able figures (:func:`format_table` turns them into text).
+    """
     world = World.default("A")
     grids = [(Grid.standard(), "standard 1 cm", 400 if quick else 1400, 20 if quick else 60),
              (Grid.fine(), "fine 5 mm", 150 if quick else 600, 4 if quick else 12)]
+    from tqdm import tqdm
+
     results = []
-    for grid, name, steps, peer_steps in grids:
-        if progress:
-            print(f"benchmarking the {name} grid ({grid.size:,} cells)...", flush=True)
+    bar = tqdm(grids, desc="pmf bench", unit="grid", disable=not progress)  # on stderr
+    for grid, name, steps, peer_steps in bar:
+        bar.set_postfix_str(f"the {name} grid ({grid.size:,} cells)")
         results.append(bench_grid(grid, name, steps, peer_steps, world))
     return {"benchmark": "pmf", "quick": quick, "grids": results}
 

@@ -159,7 +159,8 @@ def _task(params: dict, rng: np.random.Generator) -> dict:
 
 
 # -- statistics ----------------------------------------------------------------------------------
-def _values(rows: Iterable[dict], key: str) -> np.ndarray:
+def known_values(rows: Iterable[dict], key: str) -> np.ndarray:
+    """The ``key`` values of ``rows`` that are known (not None), as a float array (n,)."""
     return np.array([r[key] for r in rows if r[key] is not None], dtype=float)
 
 
@@ -178,7 +179,7 @@ def group_table(trials: Sequence[dict]) -> list[dict]:
         rows = [r for r in trials if group is None or (r["group"] == group and r["socket"] == socket)]
         if not rows:
             continue
-        edge, connect = _describe(_values(rows, "time_to_edge")), _describe(_values(rows, "time_to_connect"))
+        edge, connect = _describe(known_values(rows, "time_to_edge")), _describe(known_values(rows, "time_to_connect"))
         out.append({"label": label, "group": group or "both", "socket": socket or "both", "trials": len(rows),
                     "success_rate": float(np.mean([r["success"] for r in rows])),
                     **{f"edge_{k}": v for k, v in edge.items()}, **{f"connect_{k}": v for k, v in connect.items()}})
@@ -187,7 +188,7 @@ def group_table(trials: Sequence[dict]) -> list[dict]:
 
 def socket_anova(trials: Sequence[dict]) -> dict:
     """One-way ANOVA of the time to connect (connected trials) on the socket type."""
-    by_socket = {s: _values([r for r in trials if r["socket"] == s], "time_to_connect") for s in ("A", "B")}
+    by_socket = {s: known_values([r for r in trials if r["socket"] == s], "time_to_connect") for s in ("A", "B")}
     out = {"n_A": int(len(by_socket["A"])), "n_B": int(len(by_socket["B"])), "F": None, "p": None,
            "mean_A": None, "mean_B": None, "difference": None}
     if min(len(v) for v in by_socket.values()) < 2:
@@ -273,12 +274,12 @@ def teacher_table(trials: Sequence[dict]) -> list[dict]:
     out = []
     for t in sorted({r["teacher"] for r in trials}):
         rows = [r for r in trials if r["teacher"] == t]
-        distance = _values(rows, "distance_searched")
+        distance = known_values(rows, "distance_searched")
         out.append({"teacher": t, "group": rows[0]["group"], "trials": len(rows),
                     "distance_median": float(np.median(distance)) if len(distance) else None,
                     "distance_mean": float(distance.mean()) if len(distance) else None,
-                    "edge_median": _describe(_values(rows, "time_to_edge"))["median"],
-                    "connect_median": _describe(_values(rows, "time_to_connect"))["median"],
+                    "edge_median": _describe(known_values(rows, "time_to_edge"))["median"],
+                    "connect_median": _describe(known_values(rows, "time_to_connect"))["median"],
                     "success_rate": float(np.mean([r["success"] for r in rows]))})
     ranked = sorted((r for r in out if r["distance_median"] is not None), key=lambda r: -r["distance_median"])
     for rank, r in enumerate(ranked, start=1):
@@ -304,7 +305,7 @@ class Results:
         self.anova = socket_anova(self.trials)
         self.model = linear_model(self.trials)
         self.teachers = teacher_table(self.trials)
-        edges = {s: _values([r for r in self.trials if r["socket"] == s], "time_to_edge") for s in ("A", "B")}
+        edges = {s: known_values([r for r in self.trials if r["socket"] == s], "time_to_edge") for s in ("A", "B")}
         if min(len(v) for v in edges.values()) >= 2:
             result = stats.f_oneway(edges["A"], edges["B"])
             self.edge_anova = {"F": float(result.statistic), "p": float(result.pvalue)}
@@ -399,6 +400,8 @@ class Results:
         """Write results.json, figures/teachers.png and report.md into ``out_dir`` (atomically)."""
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
+        from pbdpomdp.studies.figures_teachers import save_figure
+
         results = write_bytes_atomic(out_dir / "results.json", json.dumps(self.to_json(), indent=1).encode())
         figure = save_figure(self, out_dir / "figures" / "teachers.png")
         report = write_report(out_dir, "The teachers' own statistics (§4.3.1, Appendix 4.8.1)",
@@ -407,45 +410,6 @@ class Results:
                                 "to the socket's edge per teacher", figure)],
                               self.config.to_json(), self.config.seed, self.findings())
         return [results, figure, report]
-
-
-def save_figure(results: Results, path: str | Path) -> Path:
-    """Box plots like Fig. 4.6 (bottom) and per-teacher distances to the edge, written atomically as PNG."""
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    trials = results.trials
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
-    labels = ["A", "B*", "A*", "B"]
-    colours = {"A": "tab:red", "A*": "tab:red", "B": "tab:blue", "B*": "tab:blue"}
-    for ax, key, title in ((axes[0], "time_to_connect", "time to connect after the edge [s]"),
-                           (axes[1], "time_to_edge", "time to find the socket's edge [s]")):
-        data = [_values([r for r in trials if r["label"] == label], key) for label in labels]
-        shown = [(label, d) for label, d in zip(labels, data) if len(d)]
-        if shown:
-            box = ax.boxplot([d for _, d in shown], patch_artist=True)
-            ax.set_xticks(range(1, len(shown) + 1), [f"Group {label}\n(socket {'A' if label in ('A', 'B*') else 'B'})"
-                                                    for label, _ in shown])
-            for patch, (label, _) in zip(box["boxes"], shown):
-                patch.set_facecolor(colours[label])
-                patch.set_alpha(0.5)
-        ax.set_title(title)
-    rows = results.teachers
-    axes[2].bar([str(r["teacher"]) for r in rows], [r["distance_median"] or 0 for r in rows],
-                color=["tab:red" if r["group"] == "A" else "tab:blue" for r in rows])
-    axes[2].set_xlabel("teacher")
-    axes[2].set_title("median distance to the socket's edge [m]")
-    fig.tight_layout()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=110)
-    plt.close(fig)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return write_bytes_atomic(path, buffer.getvalue())
 
 
 # -- entry points ----------------------------------------------------------------------------------
