@@ -22,7 +22,8 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture as SkGaussianMixture
 
 from pbdpomdp.policy import _kernels
-from pbdpomdp.policy.gmm import GaussianMixture, _log_const
+from pbdpomdp.policy.gmm import GaussianMixture
+from pbdpomdp.policy.gmm_numerics import log_const
 
 
 def make_data(n: int, d: int, rng: np.random.Generator) -> np.ndarray:
@@ -66,7 +67,7 @@ def main() -> None:
 
     def our_step() -> None:
         prec = ours.precisions_cholesky_
-        ll, nk, s1, s2 = _kernels.em_accumulate(X, w, ours.means_, prec, _log_const(ours.weights_, prec))
+        ll, nk, s1, s2 = _kernels.em_accumulate(X, w, ours.means_, prec, log_const(ours.weights_, prec))
         nk = nk + 10 * np.finfo(float).eps
         shift = s1 / nk[:, None]
         cov = s2 / nk[:, None, None] - shift[:, :, None] * shift[:, None, :]

@@ -46,22 +46,28 @@ computed for many ``x_i`` at once.
 
 Persistence is one ``.npz`` holding the arrays and a JSON header (format name and version),
 loaded with ``allow_pickle=False``.
+
+This module holds the model, its EM and the BIC selection; the numerics are in
+:mod:`~pbdpomdp.policy.gmm_numerics`, the k-means initialisation in :mod:`~pbdpomdp.policy.gmm_init`,
+the conditioning (GMR) in :mod:`~pbdpomdp.policy.gmm_regression` and the file format in
+:mod:`~pbdpomdp.policy.gmm_io`.
 """
 from __future__ import annotations
 
-import json
 import logging
 import math
-import operator
 import os
-import zipfile
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from pbdpomdp.policy import _kernels
+from pbdpomdp.policy import _kernels, gmm_io, gmm_regression
+from pbdpomdp.policy.gmm_init import assign_nearest, kmeans_plusplus, lloyd, params_from_labels
+from pbdpomdp.policy.gmm_io import FORMAT_NAME, FORMAT_VERSION
+from pbdpomdp.policy.gmm_numerics import (as_rng, check_X, check_weights, log_const, logsumexp, normalised_weights,
+                                          precision_cholesky, weighted_log_prob)
+from pbdpomdp.policy.gmm_regression import ConditionalMaps, GMRConditional
 
 __all__ = [
     "FORMAT_NAME",
@@ -74,226 +80,9 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-#: Name and version written into (and checked on loading) every saved mixture.
-FORMAT_NAME = "pbdpomdp.GaussianMixture"
-FORMAT_VERSION = 1
-
-_LOG_2PI = math.log(2.0 * math.pi)
 _INIT_METHODS = ("kmeans", "k-means++")
-#: Above this many rows the numba kernel evaluates log densities; below, NumPy does.
-_KERNEL_ROWS = 2048
 #: A component whose (normalised) weight mass falls below this keeps its previous parameters.
 _DEAD_MASS = 1e-8
-
-
-def _as_rng(rng: np.random.Generator | int | None, why: str) -> np.random.Generator:
-    if isinstance(rng, np.random.Generator):
-        return rng
-    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
-        return np.random.default_rng(int(rng))
-    raise ValueError(f"rng must be a np.random.Generator (or an int seed) to {why}, got {rng!r}")
-
-
-def _check_X(X: Any, name: str = "X", n_features: int | None = None) -> np.ndarray:
-    try:
-        out = np.asarray(X, dtype=np.float64)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"{name} must be a real 2-D array: {error}") from None
-    if out.ndim != 2:
-        raise ValueError(f"{name} must be 2-D (n_samples, n_features), got shape {out.shape}")
-    if out.shape[0] == 0 or out.shape[1] == 0:
-        raise ValueError(f"{name} must have at least one sample and one feature, got shape {out.shape}")
-    if n_features is not None and out.shape[1] != n_features:
-        raise ValueError(f"{name} must have {n_features} features, got {out.shape[1]}")
-    if not np.all(np.isfinite(out)):
-        raise ValueError(f"{name} contains NaN or inf")
-    return np.ascontiguousarray(out)
-
-
-def _check_weights(sample_weight: Any, n_samples: int, name: str = "sample_weight") -> np.ndarray:
-    if sample_weight is None:
-        return np.ones(n_samples)
-    try:
-        w = np.asarray(sample_weight, dtype=np.float64)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"{name} must be a real 1-D array: {error}") from None
-    if w.shape != (n_samples,):
-        raise ValueError(f"{name} must have shape ({n_samples},), got {w.shape}")
-    if not np.all(np.isfinite(w)):
-        raise ValueError(f"{name} contains NaN or inf")
-    if np.any(w < 0):
-        raise ValueError(f"{name} must be non-negative, got minimum {w.min()!r}")
-    if not np.any(w > 0):
-        raise ValueError(f"{name} is all zero: there is nothing to fit")
-    return np.ascontiguousarray(w)
-
-
-def _normalised_weights(w: np.ndarray) -> np.ndarray:
-    """Weights rescaled to sum to the number of rows (unit weights stay exactly 1)."""
-    total = w.sum()
-    return w if total == w.shape[0] else w * (w.shape[0] / total)
-
-
-def _precision_cholesky(covariances: np.ndarray, name: str = "covariances") -> np.ndarray:
-    """Upper-triangular ``P_k`` with ``Sigma_k^-1 = P_k P_k^T`` (scikit-learn's convention)."""
-    try:
-        chol = np.linalg.cholesky(covariances)
-    except np.linalg.LinAlgError:
-        bad = next(k for k in range(covariances.shape[0]) if not _is_positive_definite(covariances[k]))
-        raise ValueError(
-            f"{name}[{bad}] is not positive definite (a singular cluster); "
-            "increase reg_covar, the covariance floor"
-        ) from None
-    # One batched call (per-component LAPACK calls cost more than the maths at this size).
-    eye = np.broadcast_to(np.eye(covariances.shape[-1]), covariances.shape)
-    return np.triu(np.swapaxes(np.linalg.solve(chol, eye), 1, 2))
-
-
-def _is_positive_definite(matrix: np.ndarray) -> bool:
-    try:
-        np.linalg.cholesky(matrix)
-    except np.linalg.LinAlgError:
-        return False
-    return True
-
-
-def _logsumexp(values: np.ndarray, axis: int = 1, keepdims: bool = False) -> np.ndarray:
-    """log sum exp along ``axis`` (rows of finite log densities; cheaper than SciPy's on small arrays)."""
-    top = values.max(axis=axis, keepdims=True)
-    out = top + np.log(np.exp(values - top).sum(axis=axis, keepdims=True))
-    return out if keepdims else np.squeeze(out, axis=axis)
-
-
-def _log_const(weights: np.ndarray, prec_chol: np.ndarray) -> np.ndarray:
-    """``log w_k + log det P_k - d/2 log(2 pi)`` per component."""
-    n_features = prec_chol.shape[-1]
-    with np.errstate(divide="ignore"):
-        log_w = np.log(weights)
-    log_det = np.log(np.diagonal(prec_chol, axis1=1, axis2=2)).sum(axis=1)
-    return log_w + log_det - 0.5 * n_features * _LOG_2PI
-
-
-def _weighted_log_prob(X, means, prec_chol, log_const) -> np.ndarray:
-    if X.shape[0] >= _KERNEL_ROWS:
-        return _kernels.weighted_log_prob(X, means, prec_chol, log_const)
-    return _kernels.weighted_log_prob_numpy(X, means, prec_chol, log_const)
-
-
-def _sq_distances(X: np.ndarray, centres: np.ndarray, x_sq: np.ndarray) -> np.ndarray:
-    """Squared Euclidean distances (N, C), clipped at zero."""
-    d2 = x_sq[:, None] - 2.0 * (X @ centres.T) + np.einsum("cd,cd->c", centres, centres)[None, :]
-    return np.maximum(d2, 0.0)
-
-
-def _kmeans_plusplus(X, w, n_clusters, rng) -> np.ndarray:
-    """Greedy weighted k-means++ seeding (Arthur & Vassilvitskii 2007; scikit-learn's variant)."""
-    n_samples = X.shape[0]
-    n_trials = 2 + int(math.log(n_clusters))
-    x_sq = np.einsum("nd,nd->n", X, X)
-    centres = np.empty((n_clusters, X.shape[1]))
-    first = rng.choice(n_samples, p=w / w.sum())
-    centres[0] = X[first]
-    closest = _sq_distances(X, centres[:1], x_sq)[:, 0]
-    for c in range(1, n_clusters):
-        mass = w * closest
-        total = mass.sum()
-        if total <= 0.0:  # every weighted point already sits on a centre
-            candidates = rng.choice(n_samples, size=n_trials, p=w / w.sum())
-        else:
-            cdf = np.cumsum(mass)
-            candidates = np.searchsorted(cdf, rng.random(n_trials) * cdf[-1], side="right")
-            candidates = np.minimum(candidates, n_samples - 1)
-        d2 = np.minimum(closest[None, :], _sq_distances(X, X[candidates], x_sq).T)
-        best = int(np.argmin(d2 @ w))
-        centres[c] = X[candidates[best]]
-        closest = d2[best]
-    return centres
-
-
-def _assign(X: np.ndarray, centres: np.ndarray, x_sq: np.ndarray, chunk: int = 16384) -> np.ndarray:
-    labels = np.empty(X.shape[0], dtype=np.intp)
-    for start in range(0, X.shape[0], chunk):
-        stop = start + chunk
-        labels[start:stop] = np.argmin(_sq_distances(X[start:stop], centres, x_sq[start:stop]), axis=1)
-    return labels
-
-
-def _lloyd(X, w, centres, n_iter) -> np.ndarray:
-    """Weighted Lloyd iterations; returns the final hard labels (N,)."""
-    x_sq = np.einsum("nd,nd->n", X, X)
-    labels = _assign(X, centres, x_sq)
-    for _ in range(n_iter):
-        mass = np.bincount(labels, weights=w, minlength=centres.shape[0])
-        sums = np.stack(
-            [np.bincount(labels, weights=w * X[:, j], minlength=centres.shape[0]) for j in range(X.shape[1])],
-            axis=1,
-        )
-        filled = mass > 0
-        centres = centres.copy()
-        centres[filled] = sums[filled] / mass[filled, None]
-        new = _assign(X, centres, x_sq)
-        if np.array_equal(new, labels):
-            break
-        labels = new
-    return labels
-
-
-def _params_from_labels(X, w, labels, n_components, reg_covar):
-    """Weights, means, covariances of a hard partition (empty clusters get a global fallback)."""
-    n_features = X.shape[1]
-    weights = np.bincount(labels, weights=w, minlength=n_components) + 10.0 * np.finfo(float).eps
-    means = np.empty((n_components, n_features))
-    covariances = np.empty((n_components, n_features, n_features))
-    global_mean = w @ X / w.sum()
-    for k in range(n_components):
-        members = labels == k
-        wk = w[members]
-        if wk.sum() > 0:
-            means[k] = wk @ X[members] / wk.sum()
-            diff = X[members] - means[k]
-            covariances[k] = (wk * diff.T) @ diff / wk.sum()
-        else:
-            means[k] = global_mean
-            diff = X - global_mean
-            covariances[k] = (w * diff.T) @ diff / w.sum()
-        covariances[k].flat[:: n_features + 1] += reg_covar
-    return weights / weights.sum(), means, covariances
-
-
-class GMRConditional(NamedTuple):
-    """The conditional mixture pi(x_o | x_i) of Eq. 4.5.1 for N query points.
-
-    Attributes
-    ----------
-    weights : (N, K) array
-        Conditional component weights w_k(x_i); each row sums to 1.
-    means : (N, K, d_out) array
-        Conditional means mu_o|i,k(x_i).
-    covariances : (K, d_out, d_out) array
-        Conditional covariances Sigma_o|i,k (they do not depend on x_i).
-    """
-
-    weights: np.ndarray
-    means: np.ndarray
-    covariances: np.ndarray
-
-    def expectation(self) -> np.ndarray:
-        """E[x_o | x_i] = sum_k w_k(x_i) mu_o|i,k(x_i), shape (N, d_out)."""
-        return np.einsum("nk,nko->no", self.weights, self.means)
-
-
-@dataclass(frozen=True)
-class _ConditionalMaps:
-    """Per-component quantities of a conditioning, computed once per input index set."""
-
-    inputs: tuple[int, ...]
-    outputs: tuple[int, ...]
-    mean_in: np.ndarray  # (K, di)
-    mean_out: np.ndarray  # (K, do)
-    gain: np.ndarray  # (K, do, di) = Sigma_oi Sigma_ii^-1
-    covariances: np.ndarray  # (K, do, do)
-    prec_chol_in: np.ndarray  # (K, di, di)
-    log_const_in: np.ndarray  # (K,)
 
 
 class GaussianMixture:
@@ -433,7 +222,7 @@ class GaussianMixture:
                 raise ValueError(f"{name} must be a finite ({K}, {d}, {d}) array, got shape {matrices.shape}")
             if not np.allclose(matrices, np.swapaxes(matrices, 1, 2), rtol=1e-10, atol=0):
                 raise ValueError(f"{name} must be symmetric")
-            _precision_cholesky(matrices, name)  # positive definite or a clear error
+            precision_cholesky(matrices, name)  # positive definite or a clear error
             covariances = np.linalg.inv(matrices) if name == "precisions_init" else matrices.copy()
             covariances = 0.5 * (covariances + np.swapaxes(covariances, 1, 2))
         return weights, means, covariances
@@ -463,8 +252,8 @@ class GaussianMixture:
         self
         """
         self._check_hyperparameters()
-        X = _check_X(X)
-        w = _check_weights(sample_weight, X.shape[0])
+        X = check_X(X)
+        w = check_weights(sample_weight, X.shape[0])
         n_positive = int(np.count_nonzero(w))
         if n_positive < self.n_components:
             raise ValueError(
@@ -472,12 +261,12 @@ class GaussianMixture:
                 f"n_components = {self.n_components}"
             )
         user = self._user_init(X.shape[1])
-        generator = None if self.means_init is not None else _as_rng(rng, "initialise by k-means++")
+        generator = None if self.means_init is not None else as_rng(rng, "initialise by k-means++")
         # Zero-weight rows take no part in anything: drop them once.
         if n_positive < X.shape[0]:
             keep = w > 0
             X, w = np.ascontiguousarray(X[keep]), w[keep]
-        w = _normalised_weights(w)
+        w = normalised_weights(w)
         total = float(w.sum())
 
         best: tuple | None = None
@@ -496,7 +285,7 @@ class GaussianMixture:
         self.lower_bound_ = lower_bounds[-1] if lower_bounds else float("nan")
         self.n_features_in_ = X.shape[1]
         self.metadata_ = {}
-        self._conditional_cache: dict[tuple[int, ...], _ConditionalMaps] = {}
+        self._conditional_cache: dict[tuple[int, ...], ConditionalMaps] = {}
         if not converged and self.max_iter > 0:
             logger.warning(
                 "EM did not converge in %d iterations (tol %g); increase max_iter or tol", n_iter, self.tol
@@ -506,29 +295,29 @@ class GaussianMixture:
     def _initial_parameters(self, X, w, user, rng):
         weights, means, covariances = user
         if means is None:
-            centres = _kmeans_plusplus(X, w, self.n_components, rng)
+            centres = kmeans_plusplus(X, w, self.n_components, rng)
             if self.init_params == "kmeans":
-                labels = _lloyd(X, w, centres, self.kmeans_iter)
+                labels = lloyd(X, w, centres, self.kmeans_iter)
             else:
-                labels = _assign(X, centres, np.einsum("nd,nd->n", X, X))
+                labels = assign_nearest(X, centres, np.einsum("nd,nd->n", X, X))
         else:
-            labels = _assign(X, means, np.einsum("nd,nd->n", X, X))
+            labels = assign_nearest(X, means, np.einsum("nd,nd->n", X, X))
         if weights is None or means is None or covariances is None:
-            w0, m0, c0 = _params_from_labels(X, w, labels, self.n_components, self.reg_covar)
+            w0, m0, c0 = params_from_labels(X, w, labels, self.n_components, self.reg_covar)
             weights = w0 if weights is None else weights
             means = m0 if means is None else means
             covariances = c0 if covariances is None else covariances
         return weights, means, covariances
 
     def _run_em(self, X, w, total, weights, means, covariances):
-        prec_chol = _precision_cholesky(covariances)
+        prec_chol = precision_cholesky(covariances)
         lower_bounds: list[float] = []
         converged = False
         n_iter = 0
         eps = 10.0 * np.finfo(float).eps
         d = X.shape[1]
         for n_iter in range(1, self.max_iter + 1):
-            ll, nk_raw, s1, s2 = _kernels.em_accumulate(X, w, means, prec_chol, _log_const(weights, prec_chol))
+            ll, nk_raw, s1, s2 = _kernels.em_accumulate(X, w, means, prec_chol, log_const(weights, prec_chol))
             lower_bounds.append(ll / total)
             nk = nk_raw + eps
             shift = s1 / nk[:, None]
@@ -543,7 +332,7 @@ class GaussianMixture:
             means = means + shift
             covariances = new_cov
             weights = nk / nk.sum()
-            prec_chol = _precision_cholesky(covariances)
+            prec_chol = precision_cholesky(covariances)
             if len(lower_bounds) > 1 and abs(lower_bounds[-1] - lower_bounds[-2]) < self.tol:
                 converged = True
                 break
@@ -585,7 +374,7 @@ class GaussianMixture:
         self.weights_ = np.array(weights, dtype=np.float64)
         self.means_ = np.array(means, dtype=np.float64)
         self.covariances_ = np.array(covariances, dtype=np.float64)
-        self.precisions_cholesky_ = _precision_cholesky(self.covariances_)
+        self.precisions_cholesky_ = precision_cholesky(self.covariances_)
         self.converged_ = bool(converged)
         self.n_iter_ = int(n_iter)
         self.lower_bounds_ = [float(v) for v in lower_bounds]
@@ -601,25 +390,25 @@ class GaussianMixture:
     # ------------------------------------------------------------------ densities
     def _log_joint(self, X: np.ndarray) -> np.ndarray:
         self._check_fitted()
-        X = _check_X(X, n_features=self.n_features_in_)
-        return _weighted_log_prob(
-            X, self.means_, self.precisions_cholesky_, _log_const(self.weights_, self.precisions_cholesky_)
+        X = check_X(X, n_features=self.n_features_in_)
+        return weighted_log_prob(
+            X, self.means_, self.precisions_cholesky_, log_const(self.weights_, self.precisions_cholesky_)
         )
 
     def score_samples(self, X: np.ndarray) -> np.ndarray:
         """Log density log pi(x) of every row of X (N, d); returns (N,) nats."""
-        return _logsumexp(self._log_joint(X), axis=1)
+        return logsumexp(self._log_joint(X), axis=1)
 
     def score(self, X: np.ndarray, sample_weight: np.ndarray | None = None) -> float:
         """Weighted mean log density ``sum q log pi(x) / sum q``, nats."""
         log_density = self.score_samples(X)
-        w = _check_weights(sample_weight, log_density.shape[0])
+        w = check_weights(sample_weight, log_density.shape[0])
         return float(w @ log_density / w.sum())
 
     def predict_proba(self, X: np.ndarray) -> np.ndarray:
         """Responsibilities alpha(z_nk) (Eq. 4.8.8), shape (N, K)."""
         log_joint = self._log_joint(X)
-        return np.exp(log_joint - _logsumexp(log_joint, axis=1, keepdims=True))
+        return np.exp(log_joint - logsumexp(log_joint, axis=1, keepdims=True))
 
     def predict(self, X: np.ndarray) -> np.ndarray:
         """Most responsible component of every row, shape (N,) int."""
@@ -630,7 +419,7 @@ class GaussianMixture:
         self._check_fitted()
         if not isinstance(n_samples, (int, np.integer)) or isinstance(n_samples, bool) or n_samples < 0:
             raise ValueError(f"n_samples must be an int >= 0, got {n_samples!r}")
-        generator = _as_rng(rng, "sample")
+        generator = as_rng(rng, "sample")
         labels = generator.choice(self.n_components_, size=int(n_samples), p=self.weights_)
         chol = np.linalg.cholesky(self.covariances_)
         z = generator.standard_normal((int(n_samples), self.n_features_in_))
@@ -652,14 +441,14 @@ class GaussianMixture:
     @staticmethod
     def effective_n(sample_weight: np.ndarray | None, n_samples: int) -> float:
         """Kish's effective sample size ``(sum q)^2 / sum q^2`` (``n_samples`` for unit weights)."""
-        w = _check_weights(sample_weight, n_samples)
+        w = check_weights(sample_weight, n_samples)
         w = w / w.max()
         return float(w.sum() ** 2 / (w @ w))
 
     def _information(self, X: np.ndarray, sample_weight: np.ndarray | None) -> tuple[float, float]:
         """``(n_eff, -2 n_eff L)`` of the data under the model."""
         self._check_fitted()
-        X = _check_X(X, n_features=self.n_features_in_)
+        X = check_X(X, n_features=self.n_features_in_)
         n = self.effective_n(sample_weight, X.shape[0])
         return n, -2.0 * n * self.score(X, sample_weight)
 
@@ -672,45 +461,10 @@ class GaussianMixture:
         """Akaike information criterion ``-2 n_eff L + 2 p`` (lower is better)."""
         return self._information(X, sample_weight)[1] + 2.0 * self.n_parameters()
 
-    # ------------------------------------------------------------------ regression
-    def _check_inputs(self, input_indices: Sequence[int]) -> tuple[int, ...]:
-        self._check_fitted()
-        d = self.n_features_in_
-        try:
-            inputs = tuple(operator.index(i) for i in input_indices)
-        except TypeError:
-            raise ValueError(f"input_indices must be a sequence of ints, got {input_indices!r}") from None
-        if not inputs or len(set(inputs)) != len(inputs) or not all(0 <= i < d for i in inputs):
-            raise ValueError(f"input_indices must be distinct indices in [0, {d}), got {input_indices!r}")
-        if len(inputs) == d:
-            raise ValueError("input_indices must leave at least one output dimension")
-        return inputs
-
-    def _conditional_maps(self, inputs: tuple[int, ...]) -> _ConditionalMaps:
-        maps = self._conditional_cache.get(inputs)
-        if maps is not None:
-            return maps
-        outputs = tuple(i for i in range(self.n_features_in_) if i not in inputs)
-        cov = self.covariances_
-        cov_ii = cov[:, np.ix_(inputs, inputs)[0], np.ix_(inputs, inputs)[1]]
-        cov_oi = cov[:, np.ix_(outputs, inputs)[0], np.ix_(outputs, inputs)[1]]
-        cov_oo = cov[:, np.ix_(outputs, outputs)[0], np.ix_(outputs, outputs)[1]]
-        gain = np.linalg.solve(cov_ii, np.swapaxes(cov_oi, 1, 2)).swapaxes(1, 2)  # Sigma_oi Sigma_ii^-1
-        cond = cov_oo - gain @ np.swapaxes(cov_oi, 1, 2)
-        cond = 0.5 * (cond + np.swapaxes(cond, 1, 2))
-        prec_chol_in = _precision_cholesky(cov_ii, "the input marginal covariances")
-        maps = _ConditionalMaps(
-            inputs=inputs,
-            outputs=outputs,
-            mean_in=np.ascontiguousarray(self.means_[:, list(inputs)]),
-            mean_out=np.ascontiguousarray(self.means_[:, list(outputs)]),
-            gain=gain,
-            covariances=cond,
-            prec_chol_in=prec_chol_in,
-            log_const_in=_log_const(self.weights_, prec_chol_in),
-        )
-        self._conditional_cache[inputs] = maps
-        return maps
+    # ------------------------------------------------------------------ regression (gmm_regression)
+    def _conditional_maps(self, inputs: tuple[int, ...]) -> ConditionalMaps:
+        """The per-component maps of conditioning on ``inputs`` (cached)."""
+        return gmm_regression.conditional_maps(self, inputs)
 
     def condition(self, input_indices: Sequence[int], x: np.ndarray) -> GMRConditional:
         """The conditional mixture pi(x_o | x_i) (Eq. 4.5.1) at many input points.
@@ -728,20 +482,11 @@ class GaussianMixture:
         GMRConditional
             ``weights`` (N, K), ``means`` (N, K, d_out), ``covariances`` (K, d_out, d_out).
         """
-        maps = self._conditional_maps(self._check_inputs(input_indices))
-        x = np.asarray(x, dtype=np.float64)
-        if x.ndim == 1:
-            x = x[None, :]
-        x = _check_X(x, "x", n_features=len(maps.inputs))
-        log_joint = _weighted_log_prob(x, maps.mean_in, maps.prec_chol_in, maps.log_const_in)
-        weights = np.exp(log_joint - _logsumexp(log_joint, axis=1, keepdims=True))
-        diff = x[:, None, :] - maps.mean_in[None, :, :]
-        means = maps.mean_out[None, :, :] + np.einsum("koi,nki->nko", maps.gain, diff)
-        return GMRConditional(weights, means, maps.covariances.copy())
+        return gmm_regression.condition(self, input_indices, x)
 
     def regress(self, input_indices: Sequence[int], x: np.ndarray) -> np.ndarray:
         """Gaussian mixture regression E[x_o | x_i], shape (N, d_out)."""
-        return self.condition(input_indices, x).expectation()
+        return gmm_regression.regress(self, input_indices, x)
 
     def marginal(self, indices: Sequence[int]) -> "GaussianMixture":
         """The marginal mixture over the dimensions ``indices`` (a new fitted model)."""
@@ -755,17 +500,7 @@ class GaussianMixture:
             self.weights_, self.means_[:, keep], self.covariances_[:, sub[0], sub[1]], reg_covar=self.reg_covar
         )
 
-    # ------------------------------------------------------------------ persistence
-    def _hyperparameters(self) -> dict[str, Any]:
-        return {
-            "reg_covar": float(self.reg_covar),
-            "tol": float(self.tol),
-            "max_iter": int(self.max_iter),
-            "n_init": int(self.n_init),
-            "init_params": str(self.init_params),
-            "kmeans_iter": int(self.kmeans_iter),
-        }
-
+    # ------------------------------------------------------------------ persistence (gmm_io)
     def save(self, path: str | os.PathLike, metadata: Mapping[str, Any] | None = None) -> None:
         """Write the fitted model to ``path`` (.npz with arrays and a JSON header; no pickle).
 
@@ -777,32 +512,7 @@ class GaussianMixture:
             JSON-able data stored with the model (read back into ``metadata_``); defaults to
             the model's current ``metadata_``.
         """
-        self._check_fitted()
-        meta = dict(self.metadata_ if metadata is None else metadata)
-        header = {
-            "format": FORMAT_NAME,
-            "version": FORMAT_VERSION,
-            "n_components": int(self.means_.shape[0]),
-            "n_features": int(self.means_.shape[1]),
-            "hyperparameters": self._hyperparameters(),
-            "converged": bool(self.converged_),
-            "n_iter": int(self.n_iter_),
-            "lower_bounds": [float(v) for v in self.lower_bounds_],
-            "metadata": meta,
-        }
-        try:
-            text = json.dumps(header, allow_nan=True)
-        except (TypeError, ValueError) as error:
-            raise ValueError(f"metadata must be JSON-serialisable: {error}") from None
-        with open(path, "wb") as handle:
-            np.savez(
-                handle,
-                header=np.array(text),
-                weights=self.weights_,
-                means=self.means_,
-                covariances=self.covariances_,
-            )
-        self.metadata_ = meta
+        gmm_io.save(self, path, metadata)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "GaussianMixture":
@@ -815,44 +525,7 @@ class GaussianMixture:
         ValueError
             If the file is not a valid saved mixture of this format version.
         """
-        if not os.path.exists(path):
-            raise FileNotFoundError(f"policy file not found: {path}")
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                members = {name: data[name] for name in data.files}
-        except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as error:
-            raise ValueError(f"{path} is not a readable mixture file (.npz): {error}") from None
-        missing = {"header", "weights", "means", "covariances"} - set(members)
-        if missing:
-            raise ValueError(f"{path} is not a mixture file: missing member(s) {sorted(missing)}")
-        try:
-            header = json.loads(str(members["header"][()]))
-        except (ValueError, TypeError, IndexError) as error:
-            raise ValueError(f"{path}: corrupt JSON header: {error}") from None
-        if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
-            raise ValueError(f"{path} is not a {FORMAT_NAME} file (format {header.get('format')!r})"
-                             if isinstance(header, dict) else f"{path}: corrupt header")
-        if header.get("version") != FORMAT_VERSION:
-            raise ValueError(
-                f"{path} has format version {header.get('version')!r}; this pbdpomdp reads version {FORMAT_VERSION}"
-            )
-        try:
-            hyper = dict(header["hyperparameters"])
-            model = cls.from_parameters(members["weights"], members["means"], members["covariances"], **hyper)
-            if model.means_.shape != (header["n_components"], header["n_features"]):
-                raise ValueError("array shapes disagree with the header")
-            model._set_fitted(
-                model.weights_,
-                model.means_,
-                model.covariances_,
-                converged=header["converged"],
-                n_iter=header["n_iter"],
-                lower_bounds=header["lower_bounds"],
-                metadata=header.get("metadata", {}),
-            )
-        except (KeyError, TypeError, ValueError) as error:
-            raise ValueError(f"{path}: invalid mixture parameters: {error}") from None
-        return model
+        return gmm_io.load(cls, path)
 
     def __repr__(self) -> str:
         state = f"fitted K={self.means_.shape[0]} d={self.means_.shape[1]}" if hasattr(self, "means_") else "unfitted"
@@ -902,9 +575,9 @@ def select_n_components(
     candidates = tuple(int(k) for k in candidates)
     if not candidates:
         raise ValueError("candidates must hold at least one number of components")
-    X = _check_X(X)
-    w = _check_weights(sample_weight, X.shape[0])
-    generator = _as_rng(rng, "initialise the candidates")
+    X = check_X(X)
+    w = check_weights(sample_weight, X.shape[0])
+    generator = as_rng(rng, "initialise the candidates")
     n_positive = int(np.count_nonzero(w))
     scores = np.full(len(candidates), np.inf)
     best: GaussianMixture | None = None
