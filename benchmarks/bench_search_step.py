@@ -37,7 +37,10 @@ def _gmm(k: int = 40, seed: int = 4):
 
 def measure(repeat: int, max_steps: int) -> dict:
     """{policy: [us per step, steps]} for this checkout."""
-    from pbdpomdp.policy.baselines import make_policy
+    try:
+        from pbdpomdp.policy.registry import make as make_policy
+    except ImportError:  # an older checkout (the peer)
+        from pbdpomdp.policy.baselines import make_policy
     from pbdpomdp.studies import exp1
     from pbdpomdp.studies.search import RolloutSettings, search_rollout
 

@@ -386,7 +386,7 @@ def _subsample(demos, target: int) -> int:
 
 def baseline_policies() -> dict[str, Any]:
     """Greedy and Spiral (§4.6, §4.2.1)."""
-    from pbdpomdp.policy.baselines import make_policy
+    from pbdpomdp.policy.registry import make as make_policy
 
     return {"Greedy": make_policy("greedy"), "Spiral": make_policy("spiral")}
 

@@ -5,7 +5,7 @@ import pytest
 
 from pbdpomdp.envs.search import SearchConfig, SearchEnv
 from pbdpomdp.estimation import ACTIVE_THRESHOLD, Grid, PointMassFilter
-from pbdpomdp.policy.baselines import make_policy
+from pbdpomdp.policy.registry import make as make_policy
 from pbdpomdp.policy.control import ControllerConfig, SearchAgent, SearchController
 from pbdpomdp.world import Box, World
 

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from pbdpomdp.policy.baselines import make_policy
+from pbdpomdp.policy.registry import make as make_policy
 from pbdpomdp.policy.control import ControllerConfig, SearchAgent, SearchController
 from pbdpomdp.world import Box, ContactFeature, World
 

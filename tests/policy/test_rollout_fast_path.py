@@ -10,7 +10,8 @@ import pytest
 
 from pbdpomdp.envs.search import SearchConfig, SearchEnv
 from pbdpomdp.estimation import ACTIVE_THRESHOLD, Grid, PointMassFilter
-from pbdpomdp.policy.baselines import GreedyPolicy, make_policy
+from pbdpomdp.policy.baselines import GreedyPolicy
+from pbdpomdp.policy.registry import make as make_policy
 from pbdpomdp.policy.control import (
     ControllerConfig,
     GMMPolicy,

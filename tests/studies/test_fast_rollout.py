@@ -17,7 +17,8 @@ import pytest
 from pbdpomdp.envs.search import SearchEnv
 from pbdpomdp.estimation import ACTIVE_THRESHOLD, PointMassFilter
 from pbdpomdp.estimation.models import MotionModel
-from pbdpomdp.policy.baselines import GreedyPolicy, make_policy
+from pbdpomdp.policy.baselines import GreedyPolicy
+from pbdpomdp.policy.registry import make as make_policy
 from pbdpomdp.policy.control import ControllerConfig, SearchAgent, SearchController
 from pbdpomdp.studies import _search_loop, exp1, exp2
 from pbdpomdp.studies.search import Condition, RolloutSettings, search_grid, search_rollout, start
