@@ -37,7 +37,7 @@ A simulation that goes unstable (``env.failed``) is marked failed, left out of e
 counted in the report.
 
 The package: :mod:`.settings` (the study's names, :class:`ConnectionSettings` and its choices,
-:class:`Config`), :mod:`.filtering` (:class:`PinWorld`, :func:`pin_world`, :class:`CoarseEntropyFilter`),
+:class:`Config`), :mod:`pbdpomdp.pin_world` (:class:`PinWorld`, :func:`pin_world`, :class:`CoarseEntropyFilter`),
 :mod:`.rollouts` (the control loop of one search or teacher's trial), :mod:`.wrench` (π_θ2),
 :mod:`.results` (:class:`ConnectionResults`), :mod:`.claims` (the findings tested), :mod:`.figures`,
 :mod:`.policies` (learning, caching, the connection Spiral); here the study's tasks and :func:`run`.
@@ -52,7 +52,7 @@ import numpy as np
 
 from pbdpomdp.studies.connection.claims import findings
 from pbdpomdp.studies.connection.figures import figure_makers, socket_trajectories
-from pbdpomdp.studies.connection.filtering import CoarseEntropyFilter, PinWorld, pin_world
+from pbdpomdp.pin_world import CoarseEntropyFilter, PinWorld, pin_world
 from pbdpomdp.studies.connection.policies import _policy_files, cached_policies, connection_spiral, policies_for
 from pbdpomdp.studies.connection.results import ConnectionResults, connected_distances
 from pbdpomdp.studies.connection.rollouts import (_FeltFeature, _inserting, _OrientationHold, _Track,

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pbdpomdp.studies.connection.filtering import CoarseEntropyFilter, pin_world
+from pbdpomdp.pin_world import CoarseEntropyFilter, pin_world
 from pbdpomdp.studies.results import SearchStudyConfig
 from pbdpomdp.world import Box, World
 
