@@ -1,15 +1,24 @@
-"""The connection filter's world model: the pins' configuration space (:class:`PinWorld`, :func:`pin_world`)
-and the belief entropy the policies were trained on (:class:`CoarseEntropyFilter`)."""
+"""The box world in the configuration space of round pins (:class:`PinWorld`, :func:`pin_world`).
+
+Why beside :mod:`pbdpomdp.world` and not in :mod:`pbdpomdp.estimation.models`: a PinWorld *is* a
+:class:`~pbdpomdp.world.World` (the same geometry queries ``is_free``, ``contact_feature``,
+``to_json`` ... on socket boxes grown by the pins' radius), taken as it is by whatever takes a
+World. The estimation models (:class:`~pbdpomdp.estimation.models.ContactLikelihood`,
+:class:`~pbdpomdp.estimation.models.MotionModel`) are the filters' probability laws built *over* a
+World; they depend on this layer, and this module depends on :mod:`pbdpomdp.world` only. The
+connection study (:mod:`pbdpomdp.studies.connection`) gives its filter this world, so that the
+filter's point tips touch a grown side exactly when the robot's round pins touch the real one.
+"""
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-from pbdpomdp.estimation.base import shortcut
 from pbdpomdp.world import HOLE_RADIUS, Box, World
+
+__all__ = ["PinWorld", "pin_world"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,92 +92,3 @@ def pin_world(world: World, pin_radius: float, hole_capture: bool = False) -> Wo
         return world
     return PinWorld(socket=world.socket, socket_position=world.socket_position, wall=world.wall,
                     contact_distance=world.contact_distance, pin_radius=pin_radius, hole_capture=hole_capture)
-
-
-class CoarseEntropyFilter:
-    """A filter whose beliefs report the entropy of their covariance widened by ``extra_variance``.
-
-    H = ½ ln((2πe)³ det(Σ + v I)) with Σ the wrapped filter's covariance (which holds its own cells'
-    variance r²/12) and v = ``extra_variance`` m²: the entropy a filter on coarser cells would give,
-    so that a policy learned on such beliefs sees its training range. Position, mean and covariance
-    are the wrapped filter's; reset, predict and update are passed through (Filter protocol).
-
-    Parameters
-    ----------
-    filter : Filter
-    extra_variance : float
-        v, m² per axis (non-negative).
-    """
-
-    _LOG_2PIE3 = 3.0 * math.log(2.0 * math.pi * math.e)
-
-    def __init__(self, filter: Any, extra_variance: float) -> None:
-        if not (math.isfinite(extra_variance) and extra_variance >= 0):
-            raise ValueError(f"extra_variance must be a non-negative number of m², got {extra_variance!r}")
-        self.filter = filter
-        self.extra_variance = float(extra_variance)
-        # The wrapped filter's per-step shortcuts (SearchAgent calls ours once per control step), else
-        # its public methods.
-        self._inner_predict = shortcut(filter, "predict", "_predict_unchecked")
-        self._inner_update = shortcut(filter, "update", "_update_unchecked") or filter.update
-        floats = shortcut(filter, "belief", "_belief_floats")
-        self._inner_floats = (floats, filter._belief_from) if floats is not None else None
-
-    def __getattr__(self, name: str) -> Any:  # recoveries_, grid, pdf ... of the wrapped filter
-        if name in ("filter", "_inner_predict", "_inner_update", "_inner_floats"):
-            raise AttributeError(name)
-        return getattr(self.filter, name)
-
-    def reset(self, prior: Any, rng: np.random.Generator) -> None:
-        self.filter.reset(prior, rng)
-
-    def predict(self, velocity: np.ndarray, dt: float) -> None:
-        self.filter.predict(velocity, dt)
-
-    def _predict_unchecked(self, velocity: np.ndarray, dt: float) -> None:
-        """:meth:`predict` for a validated finite float (3,) ``velocity`` and ``dt`` >= 0 after a reset."""
-        if self._inner_predict is None:
-            self.filter.predict(velocity.copy(), dt)  # a copy: the caller's array is not handed out
-        else:
-            self._inner_predict(velocity, dt)
-
-    def update(self, feature: int) -> float:
-        return self.filter.update(feature)
-
-    def _update_unchecked(self, feature: int) -> float:
-        """:meth:`update` for a validated int code 0..31 after a reset."""
-        return self._inner_update(feature)
-
-    def belief(self):
-        from pbdpomdp.estimation import Belief
-
-        b = self.filter.belief()
-        return Belief(b.map_position, self._entropy(b), b.mean, b.covariance)
-
-    def _belief_floats(self) -> tuple[float, float, float, float, tuple]:
-        """:meth:`belief`'s [x̂^MAP, H] as floats and what :meth:`_belief_from` builds it from (the per-step
-        path of SearchAgent): the same floats, without validating a new Belief at every step."""
-        if self._inner_floats is None:
-            b = self.filter.belief()
-            x, y, z = b.map_position.tolist()
-        else:
-            floats, build = self._inner_floats
-            x, y, z, _, parts = floats()
-            b = build(parts)  # the wrapped filter's belief(), from the parts of the same state
-        h = self._entropy(b)
-        return x, y, z, h, (b, h)
-
-    def _belief_from(self, parts: tuple):
-        """The Belief :meth:`belief` returned when :meth:`_belief_floats` gave ``parts``."""
-        from pbdpomdp.estimation import Belief
-
-        b, h = parts
-        return Belief(b.map_position, h, b.mean, b.covariance)
-
-    def _entropy(self, b) -> float:
-        """½ ln((2πe)³ det(Σ + v I)) of the wrapped filter's belief ``b`` (its own entropy if not positive)."""
-        v = self.extra_variance
-        (a, d, e), (_, b_, f), (_, _, c) = b.covariance.tolist()  # symmetric: a d e / d b f / e f c
-        a, b_, c = a + v, b_ + v, c + v
-        det = a * (b_ * c - f * f) - d * (d * c - f * e) + e * (d * f - b_ * e)
-        return 0.5 * (self._LOG_2PIE3 + math.log(det)) if det > 0 else b.entropy

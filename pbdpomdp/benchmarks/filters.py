@@ -2,7 +2,8 @@
 
 The question (§4.3: "a PMF is able to capture such non-gaussianity whilst remaining fully
 deterministic") is what the grid buys and costs on the same searches. Every registered filter
-(:data:`pbdpomdp.estimation.registry.FILTERS`) runs over the same fixed, seeded set of scripted
+(:data:`pbdpomdp.estimation.registry.FILTERS`) but "pmf-coarse" (a "pmf" that reports another entropy,
+the same MAP) runs over the same fixed, seeded set of scripted
 searches from the start region (:mod:`pbdpomdp.estimation.scripted`: approach, wall contact, edge
 following, socket), with the same motion and measurement models:
 

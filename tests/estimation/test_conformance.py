@@ -13,7 +13,7 @@ from pbdpomdp.world import Box, World
 WORLD = World.default("A")
 GRID = Grid([0.0, -0.45, -0.25], [0.56, 0.45, 0.25], 0.02)  # 2 cm: small and fast
 PRIOR = Box([0.02, -0.30, -0.10], [0.12, 0.30, 0.16])
-OPTIONS = {"particle": {"n_particles": 3000}}
+OPTIONS = {"particle": {"n_particles": 3000}, "pmf-coarse": {"entropy_resolution": 0.04}}
 #: A short search: toward the wall, along it, then sideways and up, with the features the world gives.
 VELOCITIES = [np.array([-0.05, 0.0, 0.0])] * 30 + [np.array([-0.01, -0.04, -0.02])] * 30 + \
              [np.array([0.0, 0.05, 0.03])] * 10
@@ -41,11 +41,17 @@ def snapshot(f):
 
 
 def test_registry_lists_every_filter_and_refuses_unknown_names():
-    assert set(FILTERS) == {"pmf", "pmf-active", "particle"}
+    assert set(FILTERS) == {"pmf", "pmf-active", "particle", "pmf-coarse"}
     with pytest.raises(ValueError, match="name"):
         make_filter("kalman", WORLD)
     assert make_filter("pmf-active", WORLD, grid=GRID).active_threshold > 0
     assert make_filter("pmf", WORLD, grid=GRID).active_threshold == 0
+    coarse = build("pmf-coarse")  # a PMF whose beliefs report the entropy of 4 cm cells
+    assert coarse.extra_variance == pytest.approx((0.04**2 - 0.02**2) / 12)
+    run(coarse, steps=10)
+    assert coarse.belief().entropy > coarse.filter.belief().entropy
+    with pytest.raises(ValueError, match="entropy_resolution"):
+        make_filter("pmf-coarse", WORLD, grid=GRID)  # the default 1 cm cells are finer than this 2 cm grid
 
 
 @pytest.mark.parametrize("name", FILTERS)

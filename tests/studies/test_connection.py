@@ -1,6 +1,10 @@
-"""The connection study (§4.6.5): settings, one robot rollout and one teacher's trial on the robot's
-sensor, the orientation hold / π_θ2 switch, distances from the first socket contact, unstable runs
-left out, findings and their verdicts, and a tiny end-to-end run with stand-in policies."""
+"""The connection study (§4.6.5): settings, the study's filter, one robot rollout and one
+teacher's trial on the robot's sensor, the insertion switch, distances from the first socket contact,
+unstable runs left out, findings and their verdicts, and a tiny end-to-end run with stand-in policies.
+
+The components the study builds on are tested in their layers: the filter's world in
+tests/test_pin_world.py, its entropy in tests/estimation/test_coarse.py, the orientation hold and the
+felt feature in tests/envs/kuka/test_orientation.py and test_features.py."""
 from __future__ import annotations
 
 import json
@@ -9,6 +13,8 @@ import math
 import numpy as np
 import pytest
 
+from pbdpomdp.estimation import CoarseEntropyFilter, PointMassFilter
+from pbdpomdp.pin_world import PinWorld
 from pbdpomdp.policy.baselines import GreedyPolicy
 from pbdpomdp.policy.base import BasePolicy
 from pbdpomdp.studies import connection as C
@@ -146,26 +152,6 @@ def test_distance_counts_from_the_first_socket_contact_until_the_end():
     never.update(_obs([0.0, 0.01, 0.0], t=0.01))
     result = never.result(_Env(), _obs([0.0, 0.01, 0.0], False, 0.01))
     assert result["distance"] is None and not result["edge"] and not result["connected"]
-
-
-def test_orientation_is_held_during_the_search_and_sampled_from_pi_theta2_during_insertion():
-    wrench_policy = FixedOmega([0.2, 0.0, 0.0])
-    hold = C._OrientationHold(2.0, wrench_policy, np.random.default_rng(0))
-    np.testing.assert_allclose(hold.omega(False, np.zeros(6)), 0.0)  # at the reference: nothing to do
-    for _ in range(50):
-        np.testing.assert_allclose(hold.omega(True, np.zeros(6)), [0.2, 0.0, 0.0])
-    assert wrench_policy.calls == 50 and hold.insertion_steps == 50
-    tilt = hold.rotvec()
-    assert tilt[0] == pytest.approx(0.1, rel=1e-6)
-    back = hold.omega(False, np.zeros(6))  # the search again: turn back toward R_r = I
-    assert back[0] < 0 and abs(back[0]) == pytest.approx(0.2, rel=1e-6)
-    for _ in range(400):
-        hold.omega(False, np.zeros(6))
-    assert np.linalg.norm(hold.rotvec()) < 1e-3
-    huge = C._OrientationHold(1.0, FixedOmega([50.0, 0.0, 0.0]), np.random.default_rng(0))
-    assert huge.omega(True, np.zeros(6))[0] == 1.0  # bounded like the environment's command
-    none = C._OrientationHold(1.0, None, np.random.default_rng(0))
-    np.testing.assert_allclose(none.omega(True, np.zeros(6)), 0.0)  # no π_θ2: orientation held
 
 
 def test_insertion_starts_on_the_face_near_the_believed_holes_in_contact():
@@ -407,95 +393,37 @@ def test_lift_priority_keeps_the_regulation_from_cancelling_a_climb():
     assert pressed[0] == pytest.approx(-0.002 * 2.0)  # no lift: the force law as before
 
 
-class _FixedBelief:
-    """A stand-in filter whose belief has a fixed covariance."""
-
-    def __init__(self, covariance):
-        from pbdpomdp.estimation import Belief
-
-        self._belief = Belief(np.zeros(3), 0.0, np.zeros(3), covariance)
-        self.calls = []
-
-    def reset(self, prior, rng):
-        self.calls.append("reset")
-
-    def predict(self, velocity, dt):
-        self.calls.append("predict")
-
-    def update(self, feature):
-        self.calls.append("update")
-        return -1.0
-
-    def belief(self):
-        return self._belief
-
-
-def test_coarse_entropy_filter_reports_the_entropy_of_the_training_grid():
-    cov = np.diag([1e-6, 4e-6, 9e-6])
-    inner = _FixedBelief(cov)
-    wrapped = C.CoarseEntropyFilter(inner, 2e-6)
-    wrapped.reset(None, np.random.default_rng(0))
-    wrapped.predict(np.zeros(3), 0.01)
-    assert wrapped.update(1) == -1.0 and inner.calls == ["reset", "predict", "update"]
-    b = wrapped.belief()
-    expected = 0.5 * math.log((2 * math.pi * math.e) ** 3 * np.prod(np.diag(cov) + 2e-6))
-    assert b.entropy == pytest.approx(expected)
-    np.testing.assert_array_equal(b.covariance, cov)  # position statistics are the filter's
+# -- the study's filter --------------------------------------------------------------------------------
+def test_the_filter_reports_the_entropy_of_the_policies_training_grid_on_the_pins_world():
     settings = C.ConnectionSettings()
-    filt = settings.filter(World.default("A"))
-    assert isinstance(filt, C.CoarseEntropyFilter)
-    assert filt.extra_variance == pytest.approx((0.01**2 - settings.grid_resolution**2) / 12)
-    assert not isinstance(C.ConnectionSettings(policy_entropy_resolution=0.0).filter(World.default("A")),
-                          C.CoarseEntropyFilter)
-    with pytest.raises(ValueError, match="extra_variance"):
-        C.CoarseEntropyFilter(inner, -1.0)
-
-
-def test_pin_world_grows_the_socket_sideways_by_the_pin_radius():
     world = World.default("A")
-    grown = C.pin_world(world, 0.002)
-    assert C.pin_world(world, 0.0) is world
-    assert grown != world and hash(grown) != hash(world)  # filter caches keep them apart
-    for real, big in zip(world.socket_boxes, grown.socket_boxes):
-        np.testing.assert_allclose(big.lower, real.lower - [0.0, 0.002, 0.002])
-        np.testing.assert_allclose(big.upper, real.upper + [0.0, 0.002, 0.002])
-    # a plug on the wall whose +y pin (2 mm radius) would overlap socket A's right side by 0.5 mm
-    beside = np.array([0.001, -0.0425 - 0.010 - 0.0015, 0.0])
-    assert world.is_free(beside) and not grown.is_free(beside)
-    np.testing.assert_allclose(grown.holes, world.holes)
-    with pytest.raises(ValueError, match="pin_radius"):
-        C.PinWorld(socket="A", pin_radius=-0.001)
-    assert isinstance(C.ConnectionSettings().filter(world).filter.world, C.PinWorld)
+    filt = settings.filter(world)
+    assert isinstance(filt, CoarseEntropyFilter) and isinstance(filt.filter, PointMassFilter)
+    assert filt.extra_variance == pytest.approx((0.01**2 - settings.grid_resolution**2) / 12)
+    assert isinstance(filt.world, PinWorld) and filt.world.pin_radius == 0.002 and filt.world.hole_capture
+    assert filt.grid == settings.grid(world) and filt.likelihood.miss == 0.1 and filt.recover_threshold == 0.0
+    plain = C.ConnectionSettings(policy_entropy_resolution=0.0, filter_pin_radius=0.0,
+                                 filter_hole_capture=False).filter(world)
+    assert isinstance(plain, PointMassFilter) and plain.world == world and not isinstance(plain.world, PinWorld)
+
+
+def test_a_belief_resting_on_the_holes_moves_off_them_while_the_plug_keeps_reading_the_face():
+    world = World.default("B")
+    face, (sy, sz) = world.socket_face_x, world.socket_position[1:]
+    filt = C.ConnectionSettings().filter(world)
+    filt.reset(Box([face - 0.001, sy - 0.006, sz - 0.006], [face + 0.001, sy + 0.006, sz + 0.006]),
+               np.random.default_rng(0))
+    for _ in range(30):
+        filt.predict(np.zeros(3), 0.01)
+        filt.update(int(ContactFeature.SURFACE))
+    b = filt.belief()
+    assert np.hypot(b.map_position[1] - sy, b.map_position[2] - sz) > 0.0025
 
 
 # -- the connection phase's physics and the teachers' perception on the hand-held plug ---------------------
 def test_the_study_uses_domed_pins():
     assert C.ConnectionSettings().model_config().pin_tip == "round"
     assert C.ConnectionSettings(pin_tip="flat").model_config().pin_tip == "flat"
-
-
-def _felt(feature, wrench=(3.0, 0.0, 0.0)):
-    return {"feature": int(feature), "wrench": np.array([*wrench, 0.0, 0.0, 0.0])}
-
-
-def test_a_teacher_ignores_the_jolt_of_its_own_hand_but_feels_an_edge_that_lasts():
-    felt = C._FeltFeature(persistence=4, friction=0.4)
-    edge = int(ContactFeature.SURFACE | ContactFeature.EDGE_POS_Y)
-    jolt = [felt(_felt(f, (3.0, -2.5, 0.0)))["feature"] for f in (edge, edge, 1, 1)]
-    assert jolt == [1, 1, 1, 1]  # two samples of inertia: the surface only
-    lasting = [felt(_felt(edge, (3.0, -3.0, 0.0)))["feature"] for _ in range(5)]
-    assert lasting == [1, 1, 1, edge, edge]
-
-
-def test_a_teacher_takes_a_weak_second_edge_for_the_drag_along_the_first():
-    felt = C._FeltFeature(persistence=1, friction=0.4)
-    corner = int(ContactFeature.SURFACE | ContactFeature.EDGE_POS_Y | ContactFeature.EDGE_NEG_Z)
-    # pushed into socket A's side (-6 N along y) while sliding down: 1.2 N of drag upward
-    assert felt(_felt(corner, (2.5, -6.0, 1.2)))["feature"] == int(ContactFeature.SURFACE | ContactFeature.EDGE_POS_Y)
-    # a real inner corner pushes back on both axes
-    assert felt(_felt(corner, (2.5, -4.0, 3.5)))["feature"] == corner
-    observation = _felt(corner, (2.5, -4.0, 3.5))
-    assert felt(observation) is observation  # nothing changed: the same dict, not a copy
 
 
 def test_the_connection_spiral_winds_at_the_holes_pitch_above_each_sockets_face():
@@ -527,66 +455,3 @@ def test_a_teacher_told_it_starts_beside_the_socket_slides_to_it_and_connects():
         teacher_time_limit=20.0, teacher_beside_socket=False, edge_persistence=1, felt_friction=0.0)},
         np.random.default_rng(np.random.SeedSequence([0, 5])))
     assert not untold["connected"]
-
-
-def test_the_filters_face_is_not_felt_where_the_domed_pins_would_slide_into_the_holes():
-    world = World.default("B")
-    capture = C.pin_world(world, 0.002, hole_capture=True)
-    plain = C.pin_world(world, 0.002)
-    assert capture != plain and hash(capture) != hash(plain) and capture.to_json()["hole_capture"]
-    face, (sy, sz) = world.socket_face_x, world.socket_position[1:]
-    points = np.array([[face, sy + 0.001, sz - 0.0015],  # every tip within the 2.5 mm hole radius
-                       [face, sy + 0.003, sz],           # beyond the rims: the face is felt
-                       [face + 0.004, sy, sz]])          # above the holes: nothing either way
-    assert plain.contact_feature(points, 0.001).tolist() == [1, 1, 0]
-    assert capture.contact_feature(points, 0.001).tolist() == [0, 1, 0]
-    assert capture.contact_feature_numpy(points, 0.001).tolist() == [0, 1, 0]
-    assert capture.contact_feature(points[0], 0.001) == 0
-    assert capture.is_free(points[0]) == plain.is_free(points[0])  # only what is felt changes
-    # a belief resting on the holes while the plug keeps reading the face moves off them
-    settings = C.ConnectionSettings()
-    filt = settings.filter(world)
-    assert filt.filter.world.hole_capture
-    filt.reset(Box([face - 0.001, sy - 0.006, sz - 0.006], [face + 0.001, sy + 0.006, sz + 0.006]),
-               np.random.default_rng(0))
-    for _ in range(30):
-        filt.predict(np.zeros(3), 0.01)
-        filt.update(int(ContactFeature.SURFACE))
-    b = filt.belief()
-    assert np.hypot(b.map_position[1] - sy, b.map_position[2] - sz) > 0.0025
-
-
-def test_coarse_entropy_filter_shortcuts_give_the_public_methods_beliefs():
-    """SearchAgent's per-step path (the unvalidated shortcuts) gives the very floats of predict /
-    update / belief, along a slide from free space into contact with socket A's wall."""
-    from pbdpomdp.envs.search import SearchConfig, SearchEnv
-
-    settings, world = C.ConnectionSettings(), World.default("A")
-    public, fast = settings.filter(world), settings.filter(world)
-    for filt in (public, fast):
-        filt.reset(settings.prior(world), np.random.default_rng(0))
-    start = settings.start(world)
-    env = SearchEnv(SearchConfig(socket="A", start=tuple(start.tolist()), termination="budget", max_steps=400), seed=3)
-    step, touched = env.reset(), 0
-    for t in range(400):
-        command = np.array([-0.03, 0.02 * math.cos(t / 40), 0.02 * math.sin(t / 30)])
-        step = env.step(command)
-        velocity, feature = step.observation["velocity"], int(step.observation["feature"])
-        touched += feature != 0
-        public.predict(velocity, 0.01)
-        fast._predict_unchecked(velocity, 0.01)
-        assert public.update(feature) == fast._update_unchecked(feature)
-        expected = public.belief()
-        x, y, z, h, parts = fast._belief_floats()
-        got = fast._belief_from(parts)
-        assert [x, y, z, h] == expected.as_vector().tolist() == got.as_vector().tolist()
-        np.testing.assert_array_equal(got.covariance, expected.covariance)
-        np.testing.assert_array_equal(got.mean, expected.mean)
-    assert touched > 50  # the slide reached the wall
-    inner = _FixedBelief(np.diag([1e-6, 4e-6, 9e-6]))  # no shortcuts: the public methods are called
-    wrapped = C.CoarseEntropyFilter(inner, 2e-6)
-    wrapped.reset(None, np.random.default_rng(0))
-    wrapped._predict_unchecked(np.zeros(3), 0.01)
-    wrapped._update_unchecked(1)
-    assert inner.calls == ["reset", "predict", "update"]
-    assert wrapped._belief_floats()[3] == wrapped.belief().entropy

@@ -31,16 +31,20 @@ travelled (it would have needed more). 25 searches per policy (GMM, Q-EM, Greedy
 Spiral) and socket; the simulated teachers' trials from the same start and prior on the hand-held
 plug form the "human" column (Fig. 4.25, by group: A started with socket A, B with socket B). The
 teachers are told that they start beside the socket (``teacher_beside_socket``) and feel edges as a
-person does (:class:`_FeltFeature`: not the one-sample jolt of the plug's inertia, not the drag along
-an edge they push against as a second edge).
+person does (:class:`~pbdpomdp.envs.kuka.features.FeltFeature`: not the one-sample jolt of the plug's
+inertia, not the drag along an edge they push against as a second edge).
 A simulation that goes unstable (``env.failed``) is marked failed, left out of every result and
 counted in the report.
 
 The package: :mod:`.settings` (the study's names, :class:`ConnectionSettings` and its choices,
-:class:`Config`), :mod:`pbdpomdp.pin_world` (:class:`PinWorld`, :func:`pin_world`, :class:`CoarseEntropyFilter`),
-:mod:`.rollouts` (the control loop of one search or teacher's trial), :mod:`.wrench` (π_θ2),
-:mod:`.results` (:class:`ConnectionResults`), :mod:`.claims` (the findings tested), :mod:`.figures`,
-:mod:`.policies` (learning, caching, the connection Spiral); here the study's tasks and :func:`run`.
+:class:`Config`), :mod:`.rollouts` (the control loop of one search or teacher's trial), :mod:`.wrench`
+(π_θ2), :mod:`.results` (:class:`ConnectionResults`), :mod:`.claims` (the findings tested),
+:mod:`.figures`, :mod:`.policies` (learning, caching, the connection Spiral); here the study's tasks
+and :func:`run`. What it builds on from the library's layers: the filter's world
+(:class:`~pbdpomdp.pin_world.PinWorld`), its entropy (``make_filter("pmf-coarse")``,
+:class:`~pbdpomdp.estimation.coarse.CoarseEntropyFilter`), the robot's angular command
+(:class:`~pbdpomdp.envs.kuka.orientation.OrientationHold`) and the teachers' felt contact
+(:class:`~pbdpomdp.envs.kuka.features.FeltFeature`).
 """
 from __future__ import annotations
 
@@ -52,19 +56,16 @@ import numpy as np
 
 from pbdpomdp.studies.connection.claims import findings
 from pbdpomdp.studies.connection.figures import figure_makers, socket_trajectories
-from pbdpomdp.pin_world import CoarseEntropyFilter, PinWorld, pin_world
 from pbdpomdp.studies.connection.policies import _policy_files, cached_policies, connection_spiral, policies_for
 from pbdpomdp.studies.connection.results import ConnectionResults, connected_distances
-from pbdpomdp.studies.connection.rollouts import (_FeltFeature, _inserting, _OrientationHold, _Track,
-                                                  robot_rollout, teacher_rollout)
+from pbdpomdp.studies.connection.rollouts import _inserting, _Track, robot_rollout, teacher_rollout
 from pbdpomdp.studies.connection.settings import HUMAN, POLICIES, SOCKETS, STUDY, Config, ConnectionSettings
 from pbdpomdp.studies.connection.wrench import learn_pi_theta2, wrench_demonstrations
 from pbdpomdp.studies.runner import Runner, Task
 from pbdpomdp.world import World
 
 __all__ = ["Config", "ConnectionSettings", "ConnectionResults", "run", "robot_rollout", "teacher_rollout",
-           "findings", "policies_for", "cached_policies", "connection_spiral", "CoarseEntropyFilter", "PinWorld",
-           "pin_world", "SOCKETS", "POLICIES", "HUMAN"]
+           "findings", "policies_for", "cached_policies", "connection_spiral", "SOCKETS", "POLICIES", "HUMAN"]
 
 log = logging.getLogger(__name__)
 
@@ -175,7 +176,8 @@ def _setup_text(config: Config, wrench_policy: Any) -> str:
                 else "no wrench policy (too few teachers' contact samples): the orientation is held throughout")
     return (f"Start {np.round(s.start(world), 4).tolist()} m (wall frame, socket at the centre); prior box "
             f"{np.round(prior.lower, 4).tolist()} .. {np.round(prior.upper, 4).tolist()} m on a "
-            f"{s.grid_resolution * 1000:g} mm grid; speed {s.min_speed * 100:g}-{s.max_speed * 100:g} cm/s; "
+            f"{s.grid_resolution * 1000:g} mm grid; "
+            f"speed {s.min_speed * 100:g}-{s.max_speed * 100:g} cm/s; "
             f"{config.runs} searches per policy and socket within {s.time_limit:g} s; "
             f"{config.teacher_trials} trial(s) per teacher ({len(config.teachers)} teachers) and socket within "
             f"{s.teacher_time_limit:g} s on the hand-held plug; physics step {s.physics_timestep * 1000:g} ms. "

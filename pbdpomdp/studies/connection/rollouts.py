@@ -5,11 +5,8 @@ Control (§4.5, Fig. 4.12). Each 10 ms control step the :class:`~pbdpomdp.policy
 updates the belief with the measured velocity and h(φ) and turns the policy's direction into a
 linear velocity (direction-favouring expectation Eq. 4.5.2-4.5.3, force modulation Eq. 4.5.4, speed
 law Eq. 4.5.5, hybrid 3 N along −x); the robot's 1 kHz impedance loop (Eq. 4.5.6) runs inside the
-environment. The angular command: during the search the reference orientation R_r = I is held,
-
-    ω = −k_R · angleaxis(R̂_r)                     (§4.5.1: ω_t = angleaxis(Rᵀ R^r)),
-
-with R̂_r the reference the agent has commanded so far (R̂_r ← exp([ω]× Δt) R̂_r); during the
+environment. The angular command (:class:`~pbdpomdp.envs.kuka.orientation.OrientationHold`): during
+the search the reference orientation R_r = I is held, ω = −k_R · angleaxis(R̂_r); during the
 insertion — the plug pressing on a surface (h(φ) has the surface bit) while believed on the socket's
 face within ``insertion_radius`` of the holes — ω is sampled from the wrench policy
 
@@ -17,12 +14,10 @@ face within ``insertion_radius`` of the holes — ω is sampled from the wrench 
 
 learned by :func:`~pbdpomdp.policy.learn.learn_wrench_policy` from the simulated teachers' trials
 on socket A recorded on the robot's sensor (``"handheld-socket"``: the teachers hold the same plug
-and F/T sensor, §4.6.5).
+and F/T sensor, §4.6.5), who feel contact through
+:class:`~pbdpomdp.envs.kuka.features.FeltFeature`.
 """
 from __future__ import annotations
-
-import math
-from typing import Any
 
 import numpy as np
 
@@ -31,7 +26,6 @@ from pbdpomdp.world import ContactFeature, World
 
 #: Kept per recorded sample of a teacher's trial for π_θ2: time, velocity (3), ω (3), φ (6), feature.
 _SAMPLE_WIDTH = 14
-_MAX_ANGULAR_SPEED = 1.0  # rad/s, the environments' bound
 
 
 # -- one rollout -------------------------------------------------------------------------------
@@ -92,99 +86,6 @@ class _Track:
         }
 
 
-class _OrientationHold:
-    """The angular command: hold R_r = I (ω = −k angleaxis(R̂_r)), or sample π_θ2 during insertion.
-
-    R̂_r is kept as a unit quaternion (w, x, y, z) and updated by left-multiplication with
-    exp(ω Δt / 2) (ω in the wall frame, as the environment integrates its reference).
-    """
-
-    def __init__(self, gain: float, wrench_policy: Any, rng: np.random.Generator) -> None:
-        self.gain = gain
-        self.wrench_policy = wrench_policy
-        self.rng = rng
-        self.quaternion = (1.0, 0.0, 0.0, 0.0)
-        self.insertion_steps = 0
-
-    def rotvec(self) -> np.ndarray:
-        """angleaxis(R̂_r) (3,), rad."""
-        w, x, y, z = self.quaternion
-        norm = math.sqrt(x * x + y * y + z * z)
-        if norm < 1e-12:
-            return np.zeros(3)
-        if w < 0:  # the shorter way round
-            w, x, y, z = -w, -x, -y, -z
-        angle = 2.0 * math.atan2(norm, w)
-        return np.array([x, y, z]) * (angle / norm)
-
-    def omega(self, inserting: bool, wrench: np.ndarray) -> np.ndarray:
-        if inserting and self.wrench_policy is not None:
-            omega = np.asarray(self.wrench_policy.sample(wrench, self.rng), dtype=float)
-            self.insertion_steps += 1
-        elif self.quaternion[0] == 1.0:
-            return np.zeros(3)  # at the reference: nothing to turn
-        else:
-            omega = -self.gain * self.rotvec()
-        omega = np.clip(np.nan_to_num(omega), -_MAX_ANGULAR_SPEED, _MAX_ANGULAR_SPEED)
-        speed = float(np.linalg.norm(omega))
-        half = 0.5 * _CONTROL_DT * speed  # exp(ω Δt / 2) = (cos(θ/2), sin(θ/2) ω / |ω|), θ = |ω| Δt
-        c = math.cos(half)
-        sx, sy, sz = (math.sin(half) / speed * omega).tolist() if speed > 0 else (0.0, 0.0, 0.0)
-        w, x, y, z = self.quaternion
-        q = (c * w - sx * x - sy * y - sz * z, c * x + sx * w + sy * z - sz * y,
-             c * y - sx * z + sy * w + sz * x, c * z + sx * y - sy * x + sz * w)
-        n = math.sqrt(sum(v * v for v in q))
-        self.quaternion = tuple(v / n for v in q)
-        if abs(self.quaternion[0]) > 1.0 - 1e-15:
-            self.quaternion = (1.0, 0.0, 0.0, 0.0)
-        return omega
-
-
-class _FeltFeature:
-    """What a person holding the plug takes for an edge, from h(φ) and the wrench φ (N, wall frame).
-
-    Two corrections of the edge bits (the surface bit is kept as read), both for forces the hand-held
-    plug's F/T sensor reads that the kinematic world's synthetic wrench does not have:
-
-    * inertia: an edge bit counts only once it has lasted ``persistence`` consecutive samples. A
-      teacher who sets off along the wall at 0.1-0.2 m/s reads 2-4 N of the plug's and holder's
-      inertia for a sample or two, which h(φ) reports as an edge; a person knows the jolt of their
-      own hand from an edge that keeps resisting.
-    * friction: of two edge bits on the two lateral axes, the weaker one counts only when its force
-      exceeds ``friction`` times the stronger one. Pushed into a socket's side at 5-8 N while sliding
-      along it, the drag (μ = 0.2) passes h(φ)'s 1 N threshold and reads as a second edge, i.e. an
-      inner corner, which only the inside of socket A's ring explains: the teachers then believed
-      themselves on the socket's face while beside it on the wall. A person feels a drag along the
-      wall they push against, not a second wall.
-
-    Without these the teachers lost their belief at the first move and at the first contact with the
-    socket (1 of 10 connected on socket A).
-    """
-
-    _Y_BITS = int(ContactFeature.EDGE_POS_Y | ContactFeature.EDGE_NEG_Y)
-    _Z_BITS = int(ContactFeature.EDGE_POS_Z | ContactFeature.EDGE_NEG_Z)
-
-    def __init__(self, persistence: int, friction: float) -> None:
-        self.persistence = max(1, int(persistence))
-        self.friction = float(friction)
-        self._run = 0
-        self._edges = 0
-
-    def __call__(self, observation: dict) -> dict:
-        feature = int(observation["feature"])
-        edges = feature & ~int(ContactFeature.SURFACE)
-        if edges & self._Y_BITS and edges & self._Z_BITS and self.friction > 0:
-            fy, fz = abs(float(observation["wrench"][1])), abs(float(observation["wrench"][2]))
-            if fz <= self.friction * fy:
-                edges &= ~self._Z_BITS
-            elif fy <= self.friction * fz:
-                edges &= ~self._Y_BITS
-        self._run = self._run + 1 if edges and edges == self._edges else (1 if edges else 0)
-        self._edges = edges
-        felt = (feature & int(ContactFeature.SURFACE)) | (edges if self._run >= self.persistence else 0)
-        return observation if felt == feature else {**observation, "feature": felt}
-
-
 def _inserting(settings: ConnectionSettings, world: World, socket_belief: np.ndarray, feature: int) -> bool:
     """The plug presses on a surface believed on the socket's face near the holes."""
     if not int(feature) & ContactFeature.SURFACE:
@@ -200,6 +101,7 @@ def robot_rollout(params: dict, rng: np.random.Generator) -> dict:
     Returns a JSON-able dict: distance (from the first socket contact, m; NaN if never touched),
     connected, edge, times, failed (the simulation went unstable) and the strided true path.
     """
+    from pbdpomdp.envs.kuka.orientation import OrientationHold
     from pbdpomdp.envs.registry import make_env
     from pbdpomdp.policy.control import SearchAgent
 
@@ -211,7 +113,7 @@ def robot_rollout(params: dict, rng: np.random.Generator) -> dict:
     filt = settings.filter(world)
     agent = SearchAgent(filt, params["policy"], settings.controller(), world)
     agent.reset(settings.prior(world), agent_rng)
-    hold = _OrientationHold(settings.rotation_gain, params.get("wrench_policy"), omega_rng)
+    hold = OrientationHold(settings.rotation_gain, params.get("wrench_policy"), omega_rng, dt=_CONTROL_DT)
     step = env.reset()
     track = _Track(step.observation, settings.path_stride)
     press = np.array([-settings.max_speed, 0.0, 0.0])
@@ -238,6 +140,7 @@ def teacher_rollout(params: dict, rng: np.random.Generator) -> dict:
     ``params``: "teacher" (int), "trial" (int, 0-based: practice), "socket", "settings", "record"
     (bool: keep the contact samples for π_θ2 as "samples", rows of time, velocity, ω, φ, feature).
     """
+    from pbdpomdp.envs.kuka.features import FeltFeature
     from pbdpomdp.envs.registry import make_env
     from pbdpomdp.envs.teachers import GROUPS, make_teacher
 
@@ -249,7 +152,7 @@ def teacher_rollout(params: dict, rng: np.random.Generator) -> dict:
     teacher = make_teacher(int(params["teacher"]))
     teacher.reset(env.world, teacher_rng, trial=int(params["trial"]), prior=settings.prior(world), dt=_CONTROL_DT,
                   beside_socket=settings.teacher_beside_socket)
-    felt = _FeltFeature(settings.edge_persistence, settings.felt_friction)
+    felt = FeltFeature(settings.edge_persistence, settings.felt_friction)
     step = env.reset()
     track = _Track(step.observation, settings.path_stride)
     record = bool(params.get("record"))

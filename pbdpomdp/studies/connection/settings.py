@@ -9,15 +9,16 @@ backing off along the sensed lateral force (``over_limit="comply"``: stopping le
 reference inside the obstacle and the plug jammed), and on a surface moves at the speed ν along it
 (``tangent_floor``: x being force-controlled; otherwise a direction toward the socket frame's origin,
 which lies under the face, slides at a fraction of ν, on socket C's 5 cm-proud face at a fifth).
-The filter: a 2 mm grid, the socket's sides grown by the pins' 2 mm radius (:class:`PinWorld`, the
-configuration space of the pins), ε = 0.1, and no re-spreading of
-the belief on a reading no cell explains (``filter_recover_threshold = 0``): on the robot friction
-along an edge gives ~1 N along the motion, the threshold of h(φ)'s edge bits, and each such bit made
-the PMF re-spread its belief by centimetres. A run whose plug stays within 2 mm for 8 s ends there as
-a failure (``stall_time``). Physics at 2 ms (five steps per control step) halves the cost. Socket A's
+The filter: a 2 mm grid, the socket's sides grown by the pins' 2 mm radius
+(:class:`~pbdpomdp.pin_world.PinWorld`, the configuration space of the pins), ε = 0.1, and no
+re-spreading of the belief on a reading no cell explains (``filter_recover_threshold = 0``): on the
+robot friction along an edge gives ~1 N along the motion, the threshold of h(φ)'s edge bits, and each
+such bit made the PMF re-spread its belief by centimetres. A run whose plug stays within 2 mm for 8 s
+ends there as a failure (``stall_time``). Physics at 2 ms (five steps per control step) halves the cost. Socket A's
 raised ring is the box world's square frame in MuJoCo too (:class:`~pbdpomdp.envs.kuka.ModelConfig`
 ``ring``), so the filter can explain its contacts. The belief policies see the entropy the
-studies' 1 cm grid would give (:class:`CoarseEntropyFilter`): the finer grid's lower entropies lie
+studies' 1 cm grid would give (``make_filter("pmf-coarse")``,
+:class:`~pbdpomdp.estimation.coarse.CoarseEntropyFilter`): the finer grid's lower entropies lie
 outside the data they were learned from. The GMM and Q-EM policies are learned once and
 kept in the output folder (``policies/*.npz``, no pickle) for later runs with the same seed and trials.
 """
@@ -29,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pbdpomdp.pin_world import CoarseEntropyFilter, pin_world
+from pbdpomdp.pin_world import pin_world
 from pbdpomdp.studies.results import SearchStudyConfig
 from pbdpomdp.world import Box, World
 
@@ -74,13 +75,14 @@ class ConnectionSettings:
         version, which stood for the pins' radius) makes the cells in front of the wall and the faces
         insist on a contact a plug 3-4 mm off them does not feel.
     filter_pin_radius : float
-        The filter's world model is :class:`PinWorld` with this pin radius (the robot's pins:
-        ModelConfig.pin_radius, 2 mm); 0: the box world with point tips.
+        The filter's world model is :class:`~pbdpomdp.pin_world.PinWorld` with this pin radius (the
+        robot's pins: ModelConfig.pin_radius, 2 mm); 0: the box world with point tips.
     filter_hole_capture : bool
         The filter's world does not report the face where every tip is within the hole radius of its
-        hole's axis (:meth:`PinWorld.captured`): there the domed pins slide in, so a plug that keeps
-        feeling the face is not there. True (the study's choice) gives the filter the negative
-        information a person has when the plug does not go in; False: the face is solid over the holes.
+        hole's axis (:meth:`~pbdpomdp.pin_world.PinWorld.captured`): there the domed pins slide in,
+        so a plug that keeps feeling the face is not there. True (the study's choice) gives the filter
+        the negative information a person has when the plug does not go in; False: the face is solid
+        over the holes.
     filter_miss : float
         ε of the measurement model (likelihood factor per disagreeing feature bit): 0.1, not the
         kinematic studies' 1e-3, because on the robot a bit disagrees for physical reasons the box
@@ -88,10 +90,11 @@ class ConnectionSettings:
     policy_entropy_resolution : float
         The entropy H the belief policies see is that of the filter's covariance widened by the
         within-cell variance of cells this size, (r_p² − r²)/12 per axis with r the filter's cell
-        (:class:`CoarseEntropyFilter`): the GMM and Q-EM policies were learned on beliefs of the
-        kinematic studies' 1 cm grid, whose H never goes below about −13.3 nats, while the finer
-        grid this study localises on reaches −16 and more, far outside the training data (GMR then
-        follows the nearest component: the policy leaves the socket). 0: the filter's own H.
+        (:class:`~pbdpomdp.estimation.coarse.CoarseEntropyFilter`): the GMM and Q-EM policies were
+        learned on beliefs of the kinematic studies' 1 cm grid, whose H never goes below about −13.3
+        nats, while the finer grid this study localises on reaches −16 and more, far outside the
+        training data (GMR then follows the nearest component: the policy leaves the socket). 0: the
+        filter's own H.
     filter_recover_threshold : float
         The PMF's ``recover_threshold``: 0 (the study's choice) never re-spreads the belief on a reading
         no cell holding mass explains; the reading then multiplies every cell by about the same ε and
@@ -154,10 +157,12 @@ class ConnectionSettings:
         believed height instead of first running their whole-wall strategy (sliding to the wall's top
         or side edge 0.2-0.4 m away, or around it: the hand-held plug has no workspace limit).
     edge_persistence : int
-        Samples an edge bit must last before a teacher takes it for an edge (:class:`_FeltFeature`).
+        Samples an edge bit must last before a teacher takes it for an edge
+        (:class:`~pbdpomdp.envs.kuka.features.FeltFeature`).
     felt_friction : float
         Ratio below which the weaker of two lateral edge forces is taken by a teacher for the drag of
-        sliding along the stronger one's edge (:class:`_FeltFeature`): twice the model's μ = 0.2.
+        sliding along the stronger one's edge (:class:`~pbdpomdp.envs.kuka.features.FeltFeature`): twice
+        the model's μ = 0.2.
     stall_time : float
         A rollout whose plug has moved less than ``stall_distance`` over the last ``stall_time``
         simulated seconds (after settling) ends there as a failure ("stalled"; counted, not dropped):
@@ -290,16 +295,18 @@ class ConnectionSettings:
 
     def filter(self, world: World):
         """The point-mass filter (active region) on :meth:`grid` with the study's measurement model,
-        its entropy matched to the policies' training grid (:class:`CoarseEntropyFilter`)."""
-        from pbdpomdp.estimation import ACTIVE_THRESHOLD, PointMassFilter
+        its entropy matched to the policies' training grid (``"pmf-coarse"``, a
+        :class:`~pbdpomdp.estimation.coarse.CoarseEntropyFilter`; a plain PMF when
+        ``policy_entropy_resolution`` is not above the grid's)."""
+        from pbdpomdp.estimation import ACTIVE_THRESHOLD, make_filter
 
-        pmf = PointMassFilter(pin_world(world, self.filter_pin_radius, self.filter_hole_capture), self.grid(world),
-                              band=self.filter_band,
-                              miss=self.filter_miss,
-                              active_threshold=ACTIVE_THRESHOLD, recover_threshold=self.filter_recover_threshold)
+        options = {"grid": self.grid(world), "band": self.filter_band, "miss": self.filter_miss,
+                   "active_threshold": ACTIVE_THRESHOLD, "recover_threshold": self.filter_recover_threshold}
+        filter_world = pin_world(world, self.filter_pin_radius, self.filter_hole_capture)
         if self.policy_entropy_resolution <= self.grid_resolution:
-            return pmf
-        return CoarseEntropyFilter(pmf, (self.policy_entropy_resolution**2 - self.grid_resolution**2) / 12.0)
+            return make_filter("pmf", filter_world, **options)
+        return make_filter("pmf-coarse", filter_world, entropy_resolution=self.policy_entropy_resolution,
+                           **options)
 
     def controller(self):
         """The §4.5 controller with this study's speeds and stop."""
