@@ -1,4 +1,4 @@
-"""The connection study (§4.6.5): settings, the study's filter, one robot rollout and one
+"""The connection study (§4.6.5): settings and their JSON, the study's filter, one robot rollout and one
 teacher's trial on the robot's sensor, the insertion switch, distances from the first socket contact,
 unstable runs left out, findings and their verdicts, and a tiny end-to-end run with stand-in policies.
 
@@ -7,6 +7,7 @@ tests/test_pin_world.py, its entropy in tests/estimation/test_coarse.py, the ori
 felt feature in tests/envs/kuka/test_orientation.py and test_features.py."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -17,7 +18,9 @@ from pbdpomdp.estimation import CoarseEntropyFilter, PointMassFilter
 from pbdpomdp.pin_world import PinWorld
 from pbdpomdp.policy.baselines import GreedyPolicy
 from pbdpomdp.policy.base import BasePolicy
+from pbdpomdp.policy.control import ControllerConfig
 from pbdpomdp.studies import connection as C
+from pbdpomdp.studies.connection.settings import STUDY_CONTROLLER
 from pbdpomdp.studies.runner import Runner
 from pbdpomdp.world import Box, ContactFeature, World
 
@@ -66,15 +69,12 @@ def test_setup_is_right_of_the_socket_with_the_belief_spread_along_z():
 
 @pytest.mark.parametrize("options, match", [
     ({"settle_time": 45.0}, "settle_time"),
-    ({"over_limit": "freeze"}, "over_limit"),
-    ({"modulation": "full"}, "modulation"),
-    ({"tangent_floor": 2.0}, "tangent_floor"),
+    ({"controller": {"min_speed": 0.004}}, "controller"),
     ({"filter_recover_threshold": -1.0}, "filter_recover_threshold"),
     ({"stall_time": 0.0}, "stall_time"),
     ({"grid_resolution": 0.007}, "whole number"),
     ({"start_offset": (0.001, -0.075, 0.0)}, "in front of the wall"),
     ({"prior_z": (0.05, -0.05)}, "prior_z"),
-    ({"min_speed": 0.02}, "min_speed"),
     ({"filter_miss": 1.5}, "filter_miss"),
     ({"physics_timestep": 0.01}, "physics_timestep"),
     ({"path_stride": 0}, "path_stride"),
@@ -117,6 +117,34 @@ def test_config_defaults_quick_scaled_and_json():
         config.scaled(0)
     data = json.loads(json.dumps(config.to_json()))
     assert data["connection"]["start_offset"] == list(config.connection.start_offset)
+    assert data["connection"]["controller"] == dataclasses.asdict(STUDY_CONTROLLER)
+    assert C.Config.from_json(data) == config
+    assert C.Config.from_json(json.loads(json.dumps(quick.to_json()))) == quick
+
+
+def test_the_settings_hold_the_studys_controller():
+    s = C.ConnectionSettings()
+    assert s.controller is STUDY_CONTROLLER
+    assert s.search_controller().config == ControllerConfig(
+        min_speed=0.005, max_speed=0.01, speed_gain=0.1, force_limit=8.0, over_limit="comply",
+        modulation="tangential", tangent_floor=0.3, lift_priority=True)
+    slower = C.ConnectionSettings(controller=dataclasses.replace(STUDY_CONTROLLER, max_speed=0.008))
+    assert slower.search_controller().config.max_speed == 0.008
+
+
+def test_results_json_of_earlier_versions_reads_back():
+    """Before the settings held a ControllerConfig its fields stood in the settings, one by one."""
+    data = json.loads(json.dumps(C.Config().to_json()))
+    flat = dict(data["connection"])
+    del flat["controller"]
+    flat.update(min_speed=0.004, max_speed=0.01, speed_gain=0.1, force_limit=8.0, over_limit="comply",
+                modulation="edges", tangent_floor=0.3, lift_priority=False)
+    config = C.Config.from_json({**data, "connection": flat})
+    assert config.connection.controller == dataclasses.replace(STUDY_CONTROLLER, min_speed=0.004, modulation="edges",
+                                                               lift_priority=False)
+    assert dataclasses.replace(config, connection=C.ConnectionSettings()) == C.Config()
+    with pytest.raises(ValueError, match="both"):
+        C.ConnectionSettings.from_json({**data["connection"], "min_speed": 0.004})
 
 
 def test_the_cli_knows_the_study():

@@ -177,7 +177,7 @@ def _setup_text(config: Config, wrench_policy: Any) -> str:
     return (f"Start {np.round(s.start(world), 4).tolist()} m (wall frame, socket at the centre); prior box "
             f"{np.round(prior.lower, 4).tolist()} .. {np.round(prior.upper, 4).tolist()} m on a "
             f"{s.grid_resolution * 1000:g} mm grid; "
-            f"speed {s.min_speed * 100:g}-{s.max_speed * 100:g} cm/s; "
+            f"speed {s.controller.min_speed * 100:g}-{s.controller.max_speed * 100:g} cm/s; "
             f"{config.runs} searches per policy and socket within {s.time_limit:g} s; "
             f"{config.teacher_trials} trial(s) per teacher ({len(config.teachers)} teachers) and socket within "
             f"{s.teacher_time_limit:g} s on the hand-held plug; physics step {s.physics_timestep * 1000:g} ms. "

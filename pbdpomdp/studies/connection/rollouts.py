@@ -111,12 +111,12 @@ def robot_rollout(params: dict, rng: np.random.Generator) -> dict:
     env = make_env("kuka-socket", socket=params["socket"], start=settings.start(world), termination="connect",
                    seed=env_rng, time_limit=settings.time_limit, model_config=settings.model_config())
     filt = settings.filter(world)
-    agent = SearchAgent(filt, params["policy"], settings.controller(), world)
+    agent = SearchAgent(filt, params["policy"], settings.search_controller(), world)
     agent.reset(settings.prior(world), agent_rng)
     hold = OrientationHold(settings.rotation_gain, params.get("wrench_policy"), omega_rng, dt=_CONTROL_DT)
     step = env.reset()
     track = _Track(step.observation, settings.path_stride)
-    press = np.array([-settings.max_speed, 0.0, 0.0])
+    press = np.array([-settings.controller.max_speed, 0.0, 0.0])
     while not step.last():
         observation = step.observation
         linear = agent.act(observation)

@@ -2,7 +2,8 @@ r"""The connection study's names, how a rollout runs (:class:`ConnectionSettings
 
 Choices of this study (all in :class:`ConnectionSettings`). The robot first presses the plug onto
 the wall for ``settle_time`` (it starts on the wall, as in Fig. 4.24; the environment tares its
-sensor in free space). The controller (:class:`~pbdpomdp.policy.control.ControllerConfig`) applies
+sensor in free space). The controller (``ConnectionSettings.controller``, a
+:class:`~pbdpomdp.policy.control.ControllerConfig`: :data:`STUDY_CONTROLLER` by default) applies
 Eq. 4.5.4 on a surface to the tangential part of the direction only (``modulation="tangential"``:
 the whole direction's −x part would be turned into the edge it climbs), complies above 8 N by
 backing off along the sensed lateral force (``over_limit="comply"``: stopping leaves the impedance
@@ -26,12 +27,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from pbdpomdp.pin_world import pin_world
+from pbdpomdp.policy.control import ControllerConfig
 from pbdpomdp.studies.results import SearchStudyConfig
+from pbdpomdp.studies.search import RolloutSettings
 from pbdpomdp.world import Box, World
 
 STUDY = "connection"
@@ -39,6 +44,19 @@ SOCKETS = ("A", "B", "C")
 POLICIES = ("GMM", "Q-EM", "Greedy", "Spiral")
 HUMAN = "Human"
 _CONTROL_DT = 0.01  # s, the environments' control step
+
+#: The study's controller (the module docstring says why ``tangential``, ``comply`` and the tangent
+#: floor): β1, β2 = 0.5, 1 cm/s (the robot moved at about 1 cm/s) and K_p = 0.1 /s of Eq. 4.5.5, the
+#: policy layer's 8 N force limit (the environment itself stops the lateral push and the rotation above
+#: 8 N), and ``lift_priority``: while Eq. 4.5.4 lifts the plug over an edge the regulation toward 3 N
+#: does not cancel the lift (pushing an edge at the 5 N of a quarter turn, the sensed F_x falls to ~1 N
+#: and the regulation's −4 mm/s matched the lift: the plug stayed jammed). Other fields: the defaults.
+STUDY_CONTROLLER = ControllerConfig(min_speed=0.005, max_speed=0.01, speed_gain=0.1, force_limit=8.0,
+                                    over_limit="comply", modulation="tangential", tangent_floor=0.3,
+                                    lift_priority=True)
+#: The settings' fields before they held a ControllerConfig (results.json of earlier versions).
+_FLAT_CONTROLLER_FIELDS = ("min_speed", "max_speed", "speed_gain", "force_limit", "over_limit", "modulation",
+                           "tangent_floor", "lift_priority")
 
 
 @dataclass(frozen=True)
@@ -54,9 +72,10 @@ class ConnectionSettings:
     prior_z : (2,) tuple
         The prior's z range about the socket centre, m (the belief spread uniformly along z).
     settle_time : float
-        Seconds the robot first presses the plug onto the wall (−x at ``max_speed``, the hybrid law
-        holding 3 N once in contact) while the filter already runs; then the policy takes over. The
-        robot starts on the wall as in Fig. 4.24 (the environment tares its sensor in free space).
+        Seconds the robot first presses the plug onto the wall (−x at ``controller.max_speed``, the
+        hybrid law holding 3 N once in contact) while the filter already runs; then the policy takes
+        over. The robot starts on the wall as in Fig. 4.24 (the environment tares its sensor in free
+        space).
     time_limit : float
         Simulated seconds a robot search may take, settling included (then it has failed).
     teacher_time_limit : float
@@ -102,31 +121,9 @@ class ConnectionSettings:
         at the ~5 N of Eq. 4.5.4's quarter turn, μ = 0.2 gives ~1 N along the motion, the threshold of
         h(φ)'s edge bits; with the PMF's default (1e-12) each of them re-spread the belief by 2 cm or
         more (tens of recoveries per run, the belief lost).
-    min_speed, max_speed : float
-        β1, β2 of Eq. 4.5.5, m/s (the robot moved at about 1 cm/s).
-    speed_gain : float
-        K_p of Eq. 4.5.5, 1/s.
-    force_limit : float
-        The policy layer's force limit, N (ControllerConfig.force_limit). The environment stops the
-        lateral push and the rotation above 8 N itself.
-    over_limit : {"comply", "stop"}
-        What the policy layer does above ``force_limit`` (ControllerConfig.over_limit): comply backs
-        off along the sensed lateral force (so the impedance reference leaves the obstacle), stop
-        commands nothing lateral (the plug stays jammed: the reference stays inside the obstacle).
-    modulation : {"tangential", "edges", "direction"}
-        What Eq. 4.5.4 rotates on surface contact (ControllerConfig.modulation): the tangential part
-        of the direction only, the -x hold staying with the force law ("edges": only while h(φ)
-        reports an edge, so that sliding friction on a face does not rotate it); or the whole
-        direction, which turns its -x part into the edge being pushed.
-    lift_priority : bool
-        ControllerConfig.lift_priority: while Eq. 4.5.4 lifts the plug over an edge the regulation
-        toward 3 N does not cancel the lift (pushing an edge at the 5 N of a quarter turn, the sensed
-        F_x falls to ~1 N and the regulation's −4 mm/s matched the lift: the plug stayed jammed).
-    tangent_floor : float
-        ControllerConfig.tangent_floor: on a surface the speed ν applies to the tangential motion
-        unless the direction is within asin(tangent_floor) of the normal (0: ν times the direction's
-        tangential part, slow where the socket frame's origin lies under the face: socket C's face is
-        5 cm proud).
+    controller : ControllerConfig
+        The §4.5 control law's gains and limits (:data:`STUDY_CONTROLLER`); its ``max_speed`` also
+        presses the plug onto the wall while settling.
     insertion_radius : float
         The insertion (ω from π_θ2) starts when the plug presses on a surface believed within this
         distance (y, z) of the holes' centre, on the socket's face, m.
@@ -192,14 +189,7 @@ class ConnectionSettings:
     filter_miss: float = 0.1
     filter_recover_threshold: float = 0.0
     policy_entropy_resolution: float = 0.01
-    min_speed: float = 0.005
-    max_speed: float = 0.01
-    speed_gain: float = 0.1
-    force_limit: float = 8.0
-    over_limit: str = "comply"
-    modulation: str = "tangential"
-    tangent_floor: float = 0.3
-    lift_priority: bool = True
+    controller: ControllerConfig = STUDY_CONTROLLER
     insertion_radius: float = 0.015
     rotation_gain: float = 2.0
     physics_timestep: float = 0.002
@@ -223,8 +213,10 @@ class ConnectionSettings:
             object.__setattr__(self, name, tuple(float(v) for v in value))
         if not (isinstance(self.settle_time, (int, float)) and 0 <= self.settle_time < self.time_limit):
             raise ValueError(f"settle_time must be in [0, time_limit), got {self.settle_time!r}")
-        for name in ("time_limit", "teacher_time_limit", "grid_resolution", "filter_band", "min_speed", "max_speed", "speed_gain",
-                     "force_limit", "insertion_radius", "rotation_gain", "physics_timestep", "stall_time",
+        if not isinstance(self.controller, ControllerConfig):
+            raise ValueError(f"controller must be a ControllerConfig, got {type(self.controller).__name__}")
+        for name in ("time_limit", "teacher_time_limit", "grid_resolution", "filter_band", "insertion_radius",
+                     "rotation_gain", "physics_timestep", "stall_time",
                      "stall_distance"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -247,12 +239,6 @@ class ConnectionSettings:
             raise ValueError(f"teacher_beside_socket must be a bool, got {self.teacher_beside_socket!r}")
         if self.pin_tip not in ("flat", "round"):
             raise ValueError(f"pin_tip must be 'flat' or 'round', got {self.pin_tip!r}")
-        if self.over_limit not in ("comply", "stop"):
-            raise ValueError(f"over_limit must be 'comply' or 'stop', got {self.over_limit!r}")
-        if self.modulation not in ("tangential", "edges", "direction"):
-            raise ValueError(f"modulation must be 'tangential', 'edges' or 'direction', got {self.modulation!r}")
-        if not (isinstance(self.tangent_floor, (int, float)) and 0 <= self.tangent_floor <= 1):
-            raise ValueError(f"tangent_floor must be in [0, 1], got {self.tangent_floor!r}")
         if not (isinstance(self.policy_entropy_resolution, (int, float))
                 and 0 <= self.policy_entropy_resolution < 1 and math.isfinite(self.policy_entropy_resolution)):
             raise ValueError(f"policy_entropy_resolution must be in [0, 1) m, got {self.policy_entropy_resolution!r}")
@@ -262,8 +248,6 @@ class ConnectionSettings:
             raise ValueError(f"filter_pin_radius must be in [0, 0.01) m, got {self.filter_pin_radius!r}")
         if not 0 < self.filter_miss < 1:
             raise ValueError(f"filter_miss must be in (0, 1), got {self.filter_miss!r}")
-        if self.min_speed > self.max_speed:
-            raise ValueError(f"min_speed ({self.min_speed}) must not exceed max_speed ({self.max_speed})")
         if self.start_offset[0] <= 0.002:
             raise ValueError(f"start_offset x must be more than 2 mm in front of the wall, got {self.start_offset[0]}")
         if self.physics_timestep > _CONTROL_DT / 2:
@@ -272,6 +256,27 @@ class ConnectionSettings:
         if np.any(extent < 1) or np.any(np.abs(extent - np.rint(extent)) > 1e-6):
             raise ValueError(f"the grid box {self.grid_lower}..{self.grid_upper} must be a whole number of "
                              f"{self.grid_resolution} m cells")
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any]) -> "ConnectionSettings":
+        """Inverse of the settings' JSON (``dataclasses.asdict``, as in results.json's ``config.connection``).
+
+        Also reads the layout of earlier versions, whose controller fields (``min_speed``, ``max_speed``,
+        ``speed_gain``, ``force_limit``, ``over_limit``, ``modulation``, ``tangent_floor``,
+        ``lift_priority``) stood in the settings themselves: they set those of :data:`STUDY_CONTROLLER`.
+        """
+        data = dict(data)
+        flat = {name: data.pop(name) for name in _FLAT_CONTROLLER_FIELDS if name in data}
+        controller = data.pop("controller", None)
+        if controller is not None and flat:
+            raise ValueError(f"settings hold both a controller and the flat controller fields {sorted(flat)}")
+        if controller is None:
+            controller = dataclasses.replace(STUDY_CONTROLLER, **flat)
+        elif not isinstance(controller, ControllerConfig):
+            controller = ControllerConfig(**controller)
+        tuples = {name: tuple(data[name]) for name in ("start_offset", "prior_half_width", "prior_z", "grid_lower",
+                                                       "grid_upper") if name in data}
+        return cls(**{**data, **tuples, "controller": controller})
 
     # -- derived objects ------------------------------------------------------------------------
     def start(self, world: World) -> np.ndarray:
@@ -308,15 +313,11 @@ class ConnectionSettings:
         return make_filter("pmf-coarse", filter_world, entropy_resolution=self.policy_entropy_resolution,
                            **options)
 
-    def controller(self):
-        """The §4.5 controller with this study's speeds and stop."""
-        from pbdpomdp.policy.control import ControllerConfig, SearchController
+    def search_controller(self):
+        """The §4.5 controller (:class:`~pbdpomdp.policy.control.SearchController`) of :attr:`controller`."""
+        from pbdpomdp.policy.control import SearchController
 
-        return SearchController(ControllerConfig(min_speed=self.min_speed, max_speed=self.max_speed,
-                                                 speed_gain=self.speed_gain, force_limit=self.force_limit,
-                                                 over_limit=self.over_limit, modulation=self.modulation,
-                                                 tangent_floor=self.tangent_floor,
-                                                 lift_priority=bool(self.lift_priority)))
+        return SearchController(self.controller)
 
     def model_config(self):
         from pbdpomdp.envs.kuka import ModelConfig
@@ -367,6 +368,19 @@ class Config(SearchStudyConfig):
             raise ValueError(f"teacher_trials must be an int in 0..100, got {self.teacher_trials!r}")
         if not isinstance(self.connection, ConnectionSettings):
             raise ValueError("connection must be a ConnectionSettings")
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any]) -> "Config":
+        """Inverse of :meth:`to_json` (results.json's ``config``, the store's manifest); reads the
+        connection settings of earlier versions too (:meth:`ConnectionSettings.from_json`)."""
+        data = dict(data)
+        tuples = {name: tuple(data[name]) for name in ("sockets", "policies", "teachers") if name in data}
+        nested = {}
+        if "settings" in data:
+            nested["settings"] = RolloutSettings(**data["settings"])
+        if "connection" in data:
+            nested["connection"] = ConnectionSettings.from_json(data["connection"])
+        return cls(**{**data, **tuples, **nested})
 
     @classmethod
     def quick(cls) -> "Config":
