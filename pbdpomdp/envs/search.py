@@ -412,7 +412,7 @@ class SearchEnv(dm_env.Environment):
 
 def make_search_env(*, seed: int | np.random.SeedSequence | np.random.Generator | None = None,
                     config: SearchConfig | None = None, **fields: Any) -> SearchEnv:
-    """``make_env("search", ...)``: a :class:`SearchEnv` from a config or from :class:`SearchConfig` fields.
+    """``registry.make("search", ...)``: a :class:`SearchEnv` from a config or from :class:`SearchConfig` fields.
 
     Unknown field names raise ValueError listing the known ones.
     """

@@ -9,6 +9,6 @@ from pbdpomdp.estimation.pmf import ACTIVE_THRESHOLD, PointMassFilter
 from pbdpomdp.estimation.particle import ParticleFilter
 
 __all__ = [
-    "ACTIVE_THRESHOLD", "Belief", "ContactLikelihood", "Filter", "Grid", "GridLikelihood", "MotionModel",
+    "ACTIVE_THRESHOLD", "Belief", "CoarseEntropyFilter", "ContactLikelihood", "Filter", "Grid", "GridLikelihood", "MotionModel",
     "ParticleFilter", "PointMassFilter", "TWO_SIGMA_MASS", "compress", "gaussian_entropy", "histogram", "hpd_mass",
 ]

@@ -13,10 +13,12 @@ constructor's keywords. The registry's shape is the same in every layer (:mod:`p
 """
 from __future__ import annotations
 
+import math
 from typing import Any, Callable
 
 from pbdpomdp._registry import Registry
 from pbdpomdp.estimation.base import Filter
+from pbdpomdp.estimation.coarse import CoarseEntropyFilter
 from pbdpomdp.estimation.particle import ParticleFilter
 from pbdpomdp.estimation.pmf import ACTIVE_THRESHOLD, PointMassFilter
 from pbdpomdp.world import World
@@ -32,7 +34,21 @@ def _active_pmf(world: World, **options: Any) -> PointMassFilter:
     return PointMassFilter(world, **options)
 
 
-_FILTERS = Registry("filter", {"pmf": PointMassFilter, "pmf-active": _active_pmf, "particle": ParticleFilter})
+def _coarse_entropy_pmf(world: World, entropy_resolution: float = 0.01, **options: Any) -> CoarseEntropyFilter:
+    """A PointMassFilter (``options``) wrapped to report the entropy of ``entropy_resolution``-m cells:
+    its covariance widened by (r_p² − r²)/12 m² per axis, r being its own cell size."""
+    if not (isinstance(entropy_resolution, (int, float)) and math.isfinite(entropy_resolution)):
+        raise ValueError(f"entropy_resolution must be a finite number of metres, got {entropy_resolution!r}")
+    pmf = PointMassFilter(world, **options)
+    resolution = pmf.grid.resolution
+    if entropy_resolution < resolution:
+        raise ValueError(f"entropy_resolution ({entropy_resolution} m) must be at least the grid's cell "
+                         f"({resolution} m)")
+    return CoarseEntropyFilter(pmf, (entropy_resolution**2 - resolution**2) / 12.0)
+
+
+_FILTERS = Registry("filter", {"pmf": PointMassFilter, "pmf-active": _active_pmf, "particle": ParticleFilter,
+                               "pmf-coarse": _coarse_entropy_pmf})
 
 
 def names() -> tuple[str, ...]:
