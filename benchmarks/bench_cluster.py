@@ -1,7 +1,7 @@
 """Benchmark: throughput of a study's rollouts on a Dask LocalCluster with 1 and with 2 workers.
 
 Runs the same fixed set of search rollouts (Greedy and Spiral from Experiment 1's conditions, short
-budget) through :class:`pbdpomdp.studies.runner.Runner` on a real ``distributed.LocalCluster`` of one
+budget) through :class:`pbdpomdp.studies.common.runner.Runner` on a real ``distributed.LocalCluster`` of one
 single-threaded worker process, then of two, and prints rollouts per second and their ratio (the
 target is >= 1.7x on this 2-core machine). The results of both runs are checked to be identical.
 """
@@ -13,7 +13,7 @@ from distributed import LocalCluster
 
 from pbdpomdp.policy.baselines import make_policy
 from pbdpomdp.studies import exp1
-from pbdpomdp.studies.runner import Runner
+from pbdpomdp.studies.common.runner import Runner
 from pbdpomdp.studies.search import RolloutSettings, rollout_tasks
 
 

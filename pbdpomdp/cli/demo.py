@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     from pbdpomdp.io.rosbag import ImportOptions, export_bags, import_bags
     from pbdpomdp.protocol import run_protocol
     from pbdpomdp.studies import exp1
-    from pbdpomdp.studies.runner import Runner
+    from pbdpomdp.studies.common.runner import Runner
     from pbdpomdp.studies.search import RolloutSettings, learn_gmm_qem, search_grid
     from pbdpomdp.world import World
 

@@ -54,7 +54,7 @@ def make_config(module, quick: bool, runs: float | None):
 def run_study(name: str, *, quick: bool = False, runs: float | None = None, workers: int = 1,
               scheduler: str | None = None, out: Path | None = None, progress: bool = True):
     """Run study ``name`` and save its results into ``out``; returns (results, files written)."""
-    from pbdpomdp.studies.runner import Runner
+    from pbdpomdp.studies.common.runner import Runner
 
     if name not in STUDIES:
         raise ValueError(f"unknown study {name!r}; choose from {sorted(STUDIES)} or 'all'")
@@ -110,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
         findings.extend((found() if callable(found) else found) or [])
         links.append(f"- [{name}]({name}/report.md)")
         print(f"{name}: wrote {len(files)} files; report: {_report(files)}")
-    from pbdpomdp.studies.report import write_report
+    from pbdpomdp.studies.common.report import write_report
 
     report = write_report(base, "All studies", [("Studies", "\n".join(links))], [],
                           {"studies": list(STUDIES), "quick": args.quick, "runs": args.runs}, 0, findings)

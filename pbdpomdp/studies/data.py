@@ -20,12 +20,12 @@ from pbdpomdp.estimation import ACTIVE_THRESHOLD, PointMassFilter
 from pbdpomdp.io.dataset import DemoSet, Demonstration
 from pbdpomdp.policy.learn import learn_policy
 from pbdpomdp.studies import exp1
-from pbdpomdp.studies.results import SearchResults, SearchStudyConfig
-from pbdpomdp.studies.runner import Runner, Task
+from pbdpomdp.studies.common.results import SearchResults, SearchStudyConfig
+from pbdpomdp.studies.common.runner import Runner, Task
 from pbdpomdp.studies.search import (successes, local_jobs, RolloutSettings, baseline_policies, distances,
                                      run_conditions, search_grid, search_rollout, study_learn_config,
                                      teacher_demonstrations)
-from pbdpomdp.studies.stats import ALPHA, Finding, directional_finding
+from pbdpomdp.studies.common.stats import ALPHA, Finding, directional_finding
 from pbdpomdp.world import World
 
 __all__ = ["Config", "run", "worst_teachers", "q_greedy_demonstrations"]

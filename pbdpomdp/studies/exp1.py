@@ -15,12 +15,12 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from pbdpomdp.studies import figures
-from pbdpomdp.studies.results import SearchResults, SearchStudyConfig
-from pbdpomdp.studies.runner import Runner
+from pbdpomdp.studies.common import figures
+from pbdpomdp.studies.common.results import SearchResults, SearchStudyConfig
+from pbdpomdp.studies.common.runner import Runner
 from pbdpomdp.studies.search import (successes, Condition, local_jobs, baseline_policies, distances, learned_policies, run_conditions,
                                      start)
-from pbdpomdp.studies.stats import ALPHA, Finding, directional_finding
+from pbdpomdp.studies.common.stats import ALPHA, Finding, directional_finding
 from pbdpomdp.world import World
 
 __all__ = ["Config", "run", "CONDITIONS", "conditions", "findings"]

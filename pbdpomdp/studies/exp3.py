@@ -14,12 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from pbdpomdp.studies import exp1, figures
-from pbdpomdp.studies.results import SearchResults, SearchStudyConfig
-from pbdpomdp.studies.runner import Runner
+from pbdpomdp.studies import exp1
+from pbdpomdp.studies.common import figures
+from pbdpomdp.studies.common.results import SearchResults, SearchStudyConfig
+from pbdpomdp.studies.common.runner import Runner
 from pbdpomdp.studies.search import (successes, START_BOX, Condition, RolloutSettings, distances, run_conditions,
                                      teacher_demonstrations)
-from pbdpomdp.studies.stats import Finding, directional_finding
+from pbdpomdp.studies.common.stats import Finding, directional_finding
 from pbdpomdp.world import World
 
 __all__ = ["Config", "run", "grid_starts", "teacher_distances", "teacher_reached"]
@@ -128,7 +129,7 @@ def run(config: Config, runner: Runner | None = None, learned: dict[str, Any] | 
                             findings(grouped, teachers, teacher_reached(one_each)), figure_makers=makers, extra=extra)
     teacher_rows = [{"group": k, "n": len(v), "median": float(np.median(v)),
                      "iqr": float(np.subtract(*np.percentile(v, [75, 25])))} for k, v in teachers.items()]
-    from pbdpomdp.studies.report import markdown_table
+    from pbdpomdp.studies.common.report import markdown_table
     results.sections.append(("Simulated teachers on socket A", markdown_table(
         teacher_rows, ["group", "n", "median", "iqr"], {"median": ".3f", "iqr": ".3f"})))
     return results

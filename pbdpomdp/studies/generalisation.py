@@ -12,10 +12,10 @@ from dataclasses import dataclass
 from typing import Any
 
 from pbdpomdp.studies import exp1
-from pbdpomdp.studies.results import SearchResults, SearchStudyConfig
-from pbdpomdp.studies.runner import Runner
+from pbdpomdp.studies.common.results import SearchResults, SearchStudyConfig
+from pbdpomdp.studies.common.runner import Runner
 from pbdpomdp.studies.search import successes, Condition, distances, run_conditions, start
-from pbdpomdp.studies.stats import Finding, directional_finding
+from pbdpomdp.studies.common.stats import Finding, directional_finding
 from pbdpomdp.world import World
 
 __all__ = ["Config", "run", "SOCKET_POSITION", "conditions"]

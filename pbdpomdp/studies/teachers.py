@@ -41,9 +41,9 @@ from scipy import stats
 from pbdpomdp import __version__
 from pbdpomdp.protocol import PROTOCOL_TIME_LIMIT
 from pbdpomdp.io.dataset import Demonstration, DemoSet
-from pbdpomdp.studies.report import markdown_table, write_bytes_atomic, write_report
-from pbdpomdp.studies.runner import Runner, Task
-from pbdpomdp.studies.stats import ALPHA, Finding
+from pbdpomdp.studies.common.report import markdown_table, write_bytes_atomic, write_report
+from pbdpomdp.studies.common.runner import Runner, Task
+from pbdpomdp.studies.common.stats import ALPHA, Finding
 
 __all__ = ["Config", "Results", "run", "from_demos", "trial_statistics", "group_table", "socket_anova",
            "linear_model", "teacher_table", "THESIS"]

@@ -216,7 +216,7 @@ class Toy2DResults:
 
     def findings(self) -> list:
         """The chapter's claims for Fig. 4.7 with their verdicts (one-sided Mann-Whitney tests)."""
-        from pbdpomdp.studies.stats import Finding, directional_finding, less_than
+        from pbdpomdp.studies.common.stats import Finding, directional_finding, less_than
 
         lengths = directional_finding(
             "toy2d", "Q-EM rollouts are shorter than GMM rollouts", "§4.4.2, Fig. 4.7",
@@ -233,7 +233,7 @@ class Toy2DResults:
         """Write ``toy2d.png``, ``summary.json`` and ``report.md`` into ``out_dir``; returns the files."""
         import json
 
-        from pbdpomdp.studies.report import markdown_table, write_bytes_atomic, write_report
+        from pbdpomdp.studies.common.report import markdown_table, write_bytes_atomic, write_report
 
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)

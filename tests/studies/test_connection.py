@@ -12,7 +12,7 @@ import pytest
 from pbdpomdp.policy.baselines import GreedyPolicy
 from pbdpomdp.policy.base import BasePolicy
 from pbdpomdp.studies import connection as C
-from pbdpomdp.studies.runner import Runner
+from pbdpomdp.studies.common.runner import Runner
 from pbdpomdp.world import Box, ContactFeature, World
 
 SHORT = C.ConnectionSettings(time_limit=2.5, teacher_time_limit=2.0, settle_time=0.5)

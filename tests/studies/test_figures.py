@@ -1,4 +1,4 @@
-"""Tests of pbdpomdp.studies.figures: every figure writes a PNG of the requested size from small
+"""Tests of pbdpomdp.studies.common.figures: every figure writes a PNG of the requested size from small
 synthetic inputs, the computations behind them (styles, ellipses, histograms, selections, GMR
 fields) give the expected numbers, and bad input is a ValueError naming the argument."""
 from __future__ import annotations
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from pbdpomdp.policy.gmm import GaussianMixture
-from pbdpomdp.studies import figures as F
+from pbdpomdp.studies.common import figures as F
 from pbdpomdp.world import World
 
 SIZE = (4.0, 3.0)
@@ -233,7 +233,7 @@ def test_value_function(tmp_path, world, rng):
 
 def test_value_function_nothing_above_threshold_still_draws(tmp_path, world, caplog):
     out = tmp_path / "value.png"
-    with caplog.at_level(logging.WARNING, logger="pbdpomdp.studies.figures"):
+    with caplog.at_level(logging.WARNING, logger="pbdpomdp.studies.common.figures"):
         F.value_function(np.zeros((5, 4)) + [0.1, 0, 0, -5], np.zeros(5), world, out, threshold=0.5,
                          figsize=WIDE, dpi=DPI)
     assert out.stat().st_size > 0

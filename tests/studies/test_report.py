@@ -1,4 +1,4 @@
-"""Tests of pbdpomdp.studies.report: the report's provenance, config, findings (every verdict shown),
+"""Tests of pbdpomdp.studies.common.report: the report's provenance, config, findings (every verdict shown),
 sections and relative figure links; markdown tables; atomic writes; bad input."""
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import pbdpomdp
-from pbdpomdp.studies.report import markdown_table, write_bytes_atomic, write_report
-from pbdpomdp.studies.stats import Finding
+from pbdpomdp.studies.common.report import markdown_table, write_bytes_atomic, write_report
+from pbdpomdp.studies.common.stats import Finding
 
 PNG = b"\x89PNG\r\n\x1a\n" + b"\0" * 32
 

@@ -8,9 +8,9 @@ import time
 import numpy as np
 import pytest
 
-from pbdpomdp.studies._selftest import noisy_sum
-from pbdpomdp.studies.runner import Runner, StoreMismatch, Task, key_name, seed_sequence
-from pbdpomdp.studies.stats import holm, pairwise, summarise
+from pbdpomdp.studies.common._selftest import noisy_sum
+from pbdpomdp.studies.common.runner import Runner, StoreMismatch, Task, key_name, seed_sequence
+from pbdpomdp.studies.common.stats import holm, pairwise, summarise
 
 
 def tasks(n=12, sleep=0.0):
@@ -71,7 +71,7 @@ def test_killed_run_resumes_and_loses_nothing(tmp_path):
     script = (
         "import sys; from pathlib import Path\n"
         "from tests.studies.test_runner import tasks\n"
-        "from pbdpomdp.studies.runner import Runner\n"
+        "from pbdpomdp.studies.common.runner import Runner\n"
         "Runner(workers=1, store=Path(sys.argv[1])).run(tasks(40, sleep=0.05), seed=3)\n"
     )
     proc = subprocess.Popen([sys.executable, "-c", script, str(tmp_path)], cwd=str(__import__("pathlib").Path(__file__).parents[2]))
@@ -99,7 +99,7 @@ def test_statistics():
 
 
 def test_findings_on_censored_distances_use_gehans_test():
-    from pbdpomdp.studies.stats import directional_finding
+    from pbdpomdp.studies.common.stats import directional_finding
 
     small, large = np.linspace(1.0, 1.2, 20), np.linspace(2.0, 2.2, 20)
     assert directional_finding("s", "a < b", "§", small, large, ("a", "b")).verdict == "reproduced"
@@ -118,7 +118,7 @@ def test_findings_on_censored_distances_use_gehans_test():
 def test_gehan_is_mann_whitney_without_censoring_and_refuses_bad_input():
     from scipy import stats as scipy_stats
 
-    from pbdpomdp.studies.stats import gehan_less_than
+    from pbdpomdp.studies.common.stats import gehan_less_than
 
     rng = np.random.default_rng(1)
     a, b = rng.normal(0.0, 1.0, 25), rng.normal(0.5, 1.0, 30)

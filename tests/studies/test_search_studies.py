@@ -12,7 +12,7 @@ from pbdpomdp.envs.search import SearchConfig, SearchEnv
 from pbdpomdp.estimation import PointMassFilter
 from pbdpomdp.policy.baselines import make_policy
 from pbdpomdp.studies import exp1, exp2, exp3, generalisation
-from pbdpomdp.studies.runner import Runner
+from pbdpomdp.studies.common.runner import Runner
 from pbdpomdp.studies.search import (Condition, RolloutSettings, search_grid, search_rollout, search_workspace,
                                      start)
 from pbdpomdp.world import Box, World
@@ -140,7 +140,7 @@ def test_study_all_quick_writes_one_report_with_every_finding(tmp_path, monkeypa
 
 
 def test_a_results_folder_of_other_conditions_is_refused_not_resumed(tmp_path):
-    from pbdpomdp.studies.runner import StoreMismatch
+    from pbdpomdp.studies.common.runner import StoreMismatch
     from pbdpomdp.studies.search import run_conditions
 
     policies = {"Greedy": make_policy("greedy")}

@@ -59,7 +59,7 @@ from pbdpomdp.studies.connection.rollouts import (_FeltFeature, _inserting, _Ori
                                                   robot_rollout, teacher_rollout)
 from pbdpomdp.studies.connection.settings import HUMAN, POLICIES, SOCKETS, STUDY, Config, ConnectionSettings
 from pbdpomdp.studies.connection.wrench import learn_pi_theta2, wrench_demonstrations
-from pbdpomdp.studies.runner import Runner, Task
+from pbdpomdp.studies.common.runner import Runner, Task
 from pbdpomdp.world import World
 
 __all__ = ["Config", "ConnectionSettings", "ConnectionResults", "run", "robot_rollout", "teacher_rollout",

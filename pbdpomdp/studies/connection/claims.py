@@ -1,7 +1,7 @@
 r"""The claims of §4.6.5 tested on the connection study's runs (:func:`findings`).
 
 Findings of §4.6.5 tested (one-sided Gehan test on the censored distances,
-:func:`~pbdpomdp.studies.stats.directional_finding`, Holm-corrected over the pairs of a claim; variance
+:func:`~pbdpomdp.studies.common.stats.directional_finding`, Holm-corrected over the pairs of a claim; variance
 by the Brown-Forsythe / Levene test on the connected runs): socket A — Greedy and Q-EM travel less than GMM,
 Q-EM's distances vary less than Greedy's; socket B — Greedy travels the least; socket C — GMM and
 Q-EM travel less than Greedy; every policy travels less than the (simulated) humans.
@@ -14,7 +14,7 @@ import numpy as np
 from scipy import stats
 
 from pbdpomdp.studies.connection.settings import HUMAN, POLICIES, STUDY
-from pbdpomdp.studies.stats import ALPHA, Finding, directional_finding, gehan_less_than, holm
+from pbdpomdp.studies.common.stats import ALPHA, Finding, directional_finding, gehan_less_than, holm
 
 
 # The distance to connect of a run that did not connect is right-censored: it would need more than it

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pbdpomdp.studies import figures
+from pbdpomdp.studies.common import figures
 from pbdpomdp.studies.connection.results import connected_distances
 from pbdpomdp.studies.connection.settings import HUMAN, ConnectionSettings
 from pbdpomdp.world import Box, World

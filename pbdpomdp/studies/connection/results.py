@@ -5,9 +5,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pbdpomdp.studies.report import markdown_table
-from pbdpomdp.studies.results import SearchResults
-from pbdpomdp.studies.stats import pairwise, summarise
+from pbdpomdp.studies.common.report import markdown_table
+from pbdpomdp.studies.common.results import SearchResults
+from pbdpomdp.studies.common.stats import pairwise, summarise
 
 
 def connected_distances(records: list[dict]) -> np.ndarray:

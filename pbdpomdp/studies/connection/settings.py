@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pbdpomdp.studies.connection.filtering import CoarseEntropyFilter, pin_world
-from pbdpomdp.studies.results import SearchStudyConfig
+from pbdpomdp.studies.common.results import SearchStudyConfig
 from pbdpomdp.world import Box, World
 
 STUDY = "connection"
@@ -321,7 +321,7 @@ class ConnectionSettings:
 class Config(SearchStudyConfig):
     """The connection study: 25 searches per policy and socket, teachers' trials on the robot's sensor.
 
-    Attributes (besides :class:`~pbdpomdp.studies.results.SearchStudyConfig`'s ``seed``, ``runs``
+    Attributes (besides :class:`~pbdpomdp.studies.common.results.SearchStudyConfig`'s ``seed``, ``runs``
     and ``trials_per_socket`` — the kinematic protocol the GMM and Q-EM policies are learned from;
     its ``settings`` are not used here)
     ----------

@@ -3,7 +3,7 @@
 A study's results hold, per condition and policy, the rollouts' distances to the socket's edge; the
 summary gives the median, interquartile range and success rate within the step budget, and the
 pairwise two-sided Mann-Whitney U tests with Holm's correction within each condition
-(:mod:`pbdpomdp.studies.stats`). ``save`` writes results.json, the figures and report.md atomically.
+(:mod:`pbdpomdp.studies.common.stats`). ``save`` writes results.json, the figures and report.md atomically.
 """
 from __future__ import annotations
 
@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 
 from pbdpomdp import __version__
-from pbdpomdp.studies.report import markdown_table, write_report
+from pbdpomdp.studies.common.report import markdown_table, write_report
 from pbdpomdp.studies.search import EM_SAMPLES, RolloutSettings, distances
-from pbdpomdp.studies.stats import Finding, pairwise, summarise
+from pbdpomdp.studies.common.stats import Finding, pairwise, summarise
 
 __all__ = ["SearchStudyConfig", "SearchResults", "distance_table", "pairwise_table", "json_default"]
 

@@ -46,7 +46,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Ellipse, Patch, Rectangle
 
 from pbdpomdp.envs.search import START_REGION
-from pbdpomdp.studies.report import write_bytes_atomic
+from pbdpomdp.studies.common.report import write_bytes_atomic
 from pbdpomdp.world import HOLE_RADIUS, Box, World
 
 __all__ = [

@@ -1,4 +1,4 @@
-"""A tiny task for exercising :mod:`pbdpomdp.studies.runner` (its tests and `--quick` smoke runs)."""
+"""A tiny task for exercising :mod:`pbdpomdp.studies.common.runner` (its tests and `--quick` smoke runs)."""
 from __future__ import annotations
 
 import time

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 import pbdpomdp
-from pbdpomdp.studies.stats import Finding
+from pbdpomdp.studies.common.stats import Finding
 
 __all__ = ["write_report", "markdown_table", "write_bytes_atomic", "FINDING_COLUMNS"]
 
@@ -126,7 +126,7 @@ def findings_markdown(findings: Sequence[Finding]) -> str:
     """The findings as a markdown table (claim | source | verdict | p | detail) and a tally line.
 
     A "study" column comes first when the findings belong to more than one study. Verdicts are printed
-    exactly as the :class:`~pbdpomdp.studies.stats.Finding` holds them.
+    exactly as the :class:`~pbdpomdp.studies.common.stats.Finding` holds them.
     """
     findings = list(findings)
     for index, finding in enumerate(findings):

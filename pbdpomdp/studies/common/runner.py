@@ -1,0 +1,196 @@
+"""Run many independent rollouts in parallel — joblib processes locally, or a Dask cluster — reproducibly
+and resumably.
+
+* Every task has a key (study, condition, policy, index); its random generator is seeded from
+  ``np.random.SeedSequence`` with entropy derived from the study seed and the key, so a result does
+  not depend on the number or kind of workers, nor on the order they finish in.
+* Each finished task is written atomically (a temporary file, then ``os.replace``) into the store
+  folder as ``<key>.json`` as soon as it arrives; a rerun with the same store loads those and runs
+  only the rest, so an interrupted study resumes where it stopped and loses nothing finished.
+* A store remembers the package version and the study config in ``manifest.json``; reusing it for
+  another version or config is refused (results of two set-ups are never mixed).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pbdpomdp import __version__
+
+__all__ = ["Task", "Runner", "seed_sequence", "key_name", "StoreMismatch"]
+
+log = logging.getLogger(__name__)
+
+MANIFEST = "manifest.json"
+
+
+class StoreMismatch(ValueError):
+    """A results folder made by another package version or another config."""
+
+
+@dataclass(frozen=True)
+class Task:
+    """One unit of work: ``function(params, rng) -> dict`` (a module-level function, JSON-able result)."""
+
+    key: tuple[str, ...]
+    function: Callable[[dict, np.random.Generator], dict]
+    params: dict = field(default_factory=dict)
+
+
+def seed_sequence(seed: int, key: Sequence[str]) -> np.random.SeedSequence:
+    """The seed sequence of task ``key`` in a study seeded with ``seed`` (stable across processes)."""
+    digest = hashlib.sha256("\x1f".join(str(k) for k in key).encode()).digest()
+    words = [int.from_bytes(digest[i:i + 4], "little") for i in range(0, 16, 4)]
+    return np.random.SeedSequence([int(seed), *words])
+
+
+def key_name(key: Sequence[str]) -> str:
+    """File-system-safe name of a task key."""
+    text = "__".join(str(k) for k in key)
+    return "".join(c if c.isalnum() or c in "-_." else "-" for c in text)
+
+
+def _execute(task: Task, seed: int) -> tuple[tuple[str, ...], dict]:
+    rng = np.random.default_rng(seed_sequence(seed, task.key))
+    return task.key, task.function(task.params, rng)
+
+
+def _write_atomic(path: Path, data: dict) -> None:
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    tmp.write_text(json.dumps(data))
+    os.replace(tmp, path)
+
+
+class Runner:
+    """Executes tasks with ``workers`` local processes, or on the Dask scheduler at ``scheduler``.
+
+    Parameters
+    ----------
+    workers : int
+        Local worker processes (joblib, "loky"); 1 runs in this process.
+    scheduler : str, optional
+        Address of a Dask distributed scheduler, e.g. ``"tcp://127.0.0.1:8786"``.
+    store : Path, optional
+        Folder for the per-task result files (resume); ``None`` keeps results in memory only.
+    progress : callable, optional
+        Called with (done, total) after each task (the CLI passes a progress bar).
+    """
+
+    def __init__(self, workers: int = 1, scheduler: str | None = None, store: Path | None = None,
+                 progress: Callable[[int, int], None] | None = None) -> None:
+        if not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"workers must be a positive integer, got {workers!r}")
+        if scheduler is not None and not str(scheduler).startswith(("tcp://", "tls://", "inproc://", "ws://")):
+            raise ValueError(f"scheduler must be an address like tcp://HOST:PORT, got {scheduler!r}")
+        self.workers = workers
+        self.scheduler = scheduler
+        self.store = None if store is None else Path(store)
+        self.progress = progress
+
+    # -- store --------------------------------------------------------------------------------
+    def open_store(self, study: str, config: dict) -> None:
+        """Create or check the store's manifest for ``study`` and ``config``."""
+        if self.store is None:
+            return
+        self.store.mkdir(parents=True, exist_ok=True)
+        config = json.loads(json.dumps(config))  # as it reads back (tuples become lists)
+        manifest = {"study": study, "version": __version__, "config": config}
+        path = self.store / MANIFEST
+        if path.exists():
+            try:
+                found = json.loads(path.read_text())
+            except (OSError, json.JSONDecodeError) as error:
+                raise StoreMismatch(f"results folder {self.store} has an unreadable {MANIFEST}: {error}") from None
+            if found.get("version") != __version__:
+                raise StoreMismatch(
+                    f"results folder {self.store} was made by pbdpomdp {found.get('version')}, this is "
+                    f"{__version__}: use another --out folder")
+            if found.get("study") != study or found.get("config") != config:
+                raise StoreMismatch(
+                    f"results folder {self.store} holds another study or config ({found.get('study')}): "
+                    "use another --out folder")
+        else:
+            _write_atomic(path, manifest)
+
+    def _load(self, key: tuple[str, ...]) -> dict | None:
+        if self.store is None:
+            return None
+        path = self.store / f"{key_name(key)}.json"
+        if not path.exists():
+            return None
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError):
+            log.warning("ignoring unreadable result %s (it will be recomputed)", path)
+            return None
+        if data.get("key") != list(key):
+            return None
+        return data["result"]
+
+    def _save(self, key: tuple[str, ...], result: dict) -> None:
+        if self.store is not None:
+            _write_atomic(self.store / f"{key_name(key)}.json", {"key": list(key), "result": result})
+
+    # -- execution ----------------------------------------------------------------------------
+    def run(self, tasks: Sequence[Task], seed: int) -> dict[tuple[str, ...], dict]:
+        """Run ``tasks`` (keys must be unique); returns {key: result}, in key order."""
+        keys = [t.key for t in tasks]
+        if len(set(keys)) != len(keys):
+            raise ValueError("task keys must be unique")
+        results: dict[tuple[str, ...], dict] = {}
+        todo = []
+        for task in tasks:
+            found = self._load(task.key)
+            if found is None:
+                todo.append(task)
+            else:
+                results[task.key] = found
+        done, total = len(results), len(tasks)
+        if self.progress:
+            self.progress(done, total)
+        for key, result in self._execute_all(todo, seed):
+            self._save(key, result)
+            results[key] = result
+            done += 1
+            if self.progress:
+                self.progress(done, total)
+        return {key: results[key] for key in sorted(results)}
+
+    def _execute_all(self, tasks: Sequence[Task], seed: int) -> Iterator[tuple[tuple[str, ...], dict]]:
+        if not tasks:
+            return iter(())
+        if self.scheduler is not None:
+            return self._dask(tasks, seed)
+        if self.workers == 1:
+            return (_execute(task, seed) for task in tasks)
+        from joblib import Parallel, delayed
+
+        parallel = Parallel(n_jobs=self.workers, backend="loky", return_as="generator_unordered")
+        return parallel(delayed(_execute)(task, seed) for task in tasks)
+
+    def _dask(self, tasks: Sequence[Task], seed: int) -> Iterator[tuple[tuple[str, ...], dict]]:
+        from distributed import Client, as_completed
+
+        try:
+            client = Client(self.scheduler, timeout="10s")
+        except (OSError, TimeoutError) as error:
+            raise ValueError(f"cannot reach the Dask scheduler at {self.scheduler}: {error}") from None
+        try:
+            futures = client.map(_execute, tasks, seed=seed, pure=False)
+            for future in as_completed(futures):
+                yield future.result()
+        finally:
+            client.close()
+
+
+def run_tasks(tasks: Sequence[Task], seed: int, runner: Runner | None = None) -> dict[tuple[str, ...], Any]:
+    """Convenience: run ``tasks`` with ``runner`` (default: one local process, no store)."""
+    return (runner or Runner()).run(tasks, seed)
