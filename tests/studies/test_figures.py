@@ -12,6 +12,7 @@ import pytest
 
 from pbdpomdp.policy.gmm import GaussianMixture
 from pbdpomdp.studies.common import figures as F
+from pbdpomdp.studies.common.figures import vector_fields
 from pbdpomdp.world import World
 
 SIZE = (4.0, 3.0)
@@ -233,7 +234,7 @@ def test_value_function(tmp_path, world, rng):
 
 def test_value_function_nothing_above_threshold_still_draws(tmp_path, world, caplog):
     out = tmp_path / "value.png"
-    with caplog.at_level(logging.WARNING, logger="pbdpomdp.studies.common.figures"):
+    with caplog.at_level(logging.WARNING, logger="pbdpomdp.studies.common.figures.value"):
         F.value_function(np.zeros((5, 4)) + [0.1, 0, 0, -5], np.zeros(5), world, out, threshold=0.5,
                          figsize=WIDE, dpi=DPI)
     assert out.stat().st_size > 0
@@ -261,13 +262,13 @@ def test_gmr_fields_match_the_gaussian_conditional():
     query = rng.normal(size=(6, 4))
     out, inp = [0, 1, 2], [3, 4, 5, 6]
     expected = mean[out] + (cov[np.ix_(out, inp)] @ np.linalg.solve(cov[np.ix_(inp, inp)], (query - mean[inp]).T)).T
-    np.testing.assert_allclose(F._gmr_field(model, inp, out, query), expected, rtol=1e-10)
+    np.testing.assert_allclose(vector_fields._gmr_field(model, inp, out, query), expected, rtol=1e-10)
     # Outputs asked in another order come back in that order.
-    np.testing.assert_allclose(F._gmr_field(model, inp, [2, 0, 1], query), expected[:, [2, 0, 1]], rtol=1e-10)
+    np.testing.assert_allclose(vector_fields._gmr_field(model, inp, [2, 0, 1], query), expected[:, [2, 0, 1]], rtol=1e-10)
     # Marginalising H out: condition on the position only.
     pos = [3, 4, 5]
     expected = mean[out] + (cov[np.ix_(out, pos)] @ np.linalg.solve(cov[np.ix_(pos, pos)], (query[:, :3] - mean[pos]).T)).T
-    np.testing.assert_allclose(F._marginal_field(model, pos, out, query[:, :3]), expected, rtol=1e-10)
+    np.testing.assert_allclose(vector_fields._marginal_field(model, pos, out, query[:, :3]), expected, rtol=1e-10)
 
 
 def test_policy_vector_fields(tmp_path, policy_gmm):

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from pbdpomdp.studies.common import figures
+from pbdpomdp.studies.common.figures import canvas
 from pbdpomdp.studies.connection.results import connected_distances
 from pbdpomdp.studies.connection.settings import HUMAN, ConnectionSettings
 from pbdpomdp.world import Box, World
@@ -55,7 +56,7 @@ def socket_trajectories(paths: dict[str, list[np.ndarray]], world: World, path: 
     from pbdpomdp.world import HOLE_RADIUS
 
     names = [n for n in paths]
-    figure = figures._figure(None, (3.2 * max(len(names), 1) + 0.4, 3.6))
+    figure = canvas.new_figure(None, (3.2 * max(len(names), 1) + 0.4, 3.6))
     axes = figure.subplots(1, max(len(names), 1), squeeze=False)[0]
     styles = figures.policy_styles(names)
     centre = world.socket_position
@@ -80,7 +81,7 @@ def socket_trajectories(paths: dict[str, list[np.ndarray]], world: World, path: 
         ax.set_xlabel("y [m]")
     axes[0].set_ylabel("z [m]")
     figure.suptitle(title)
-    return figures._save(figure, figures._png_path(path), figures._DPI)
+    return canvas.save_png(figure, canvas.png_path(path), canvas.DPI)
 
 
 def figure_makers(grouped: dict, settings: ConnectionSettings) -> list:
