@@ -31,6 +31,7 @@ from pbdpomdp.world import World
 __all__ = ["Config", "run", "worst_teachers", "q_greedy_demonstrations"]
 
 STUDY = "data"
+TITLE = "Importance of data: the worst teachers and Q-Greedy"
 
 
 @dataclass(frozen=True)
@@ -152,7 +153,7 @@ def run(config: Config, runner: Runner | None = None) -> SearchResults:
     makers = [m for m in makers if "contacts" not in m[1]]
     extra = {"worst_teachers": worst, "q_greedy_demonstrations": len(demos),
              "q_greedy_successes": int(sum(d.meta["success"] for d in demos))}
-    results = SearchResults(STUDY, "Importance of data: the worst teachers and Q-Greedy", config, grouped,
+    results = SearchResults(STUDY, TITLE, config, grouped,
                             findings(grouped, worst), figure_makers=makers, extra=extra)
     results.sections.append(("Data", f"Worst two teachers by median distance to the socket's edge on socket A: "
                                      f"{', '.join(f'#{t}' for t in worst)}. Q-Greedy learned from {len(demos)} noisy-greedy "

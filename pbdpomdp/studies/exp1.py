@@ -26,6 +26,7 @@ from pbdpomdp.world import World
 __all__ = ["Config", "run", "CONDITIONS", "conditions", "findings"]
 
 STUDY = "exp1"
+TITLE = "Experiment 1: three start conditions"
 CONDITIONS = ("Center", "Left", "Right")
 
 
@@ -160,5 +161,5 @@ def run(config: Config, runner: Runner | None = None, learned: dict[str, Any] | 
     grouped = run_conditions(STUDY, conditions(), policies_for(config, learned, runner), config.runs, config.settings,
                              config.seed, runner, config.to_json())
     world = World(socket=config.settings.socket)
-    return SearchResults(STUDY, "Experiment 1: three start conditions", config, grouped, findings(grouped),
+    return SearchResults(STUDY, TITLE, config, grouped, findings(grouped),
                          figure_makers=figure_makers(grouped, world) + policy_figure_makers(learned, world))

@@ -22,6 +22,7 @@ from pbdpomdp.world import World
 __all__ = ["Config", "run", "conditions", "findings"]
 
 STUDY = "exp2"
+TITLE = "Experiment 2: belief and truth apart"
 
 
 @dataclass(frozen=True)
@@ -58,5 +59,5 @@ def run(config: Config, runner: Runner | None = None, learned: dict[str, Any] | 
                              config.seed, runner, config.to_json())
     world = World(socket=config.settings.socket)
     makers = exp1.figure_makers(grouped, world, prefix=STUDY)
-    return SearchResults(STUDY, "Experiment 2: belief and truth apart", config, grouped, findings(grouped),
+    return SearchResults(STUDY, TITLE, config, grouped, findings(grouped),
                          figure_makers=[m for m in makers if "contacts" not in m[1]])

@@ -26,6 +26,7 @@ from pbdpomdp.world import World
 __all__ = ["Config", "run", "grid_starts", "teacher_distances", "teacher_reached"]
 
 STUDY = "exp3"
+TITLE = "Experiment 3: a grid of true starts"
 GRID_SHAPE = (3, 10, 5)
 
 
@@ -125,7 +126,7 @@ def run(config: Config, runner: Runner | None = None, learned: dict[str, Any] | 
          lambda p: figures.visit_density(paths, world, p)),
     ]
     extra = {"teachers": {k: v.tolist() for k, v in teachers.items()}}
-    results = SearchResults(STUDY, "Experiment 3: a grid of true starts", config, grouped,
+    results = SearchResults(STUDY, TITLE, config, grouped,
                             findings(grouped, teachers, teacher_reached(one_each)), figure_makers=makers, extra=extra)
     teacher_rows = [{"group": k, "n": len(v), "median": float(np.median(v)),
                      "iqr": float(np.subtract(*np.percentile(v, [75, 25])))} for k, v in teachers.items()]

@@ -21,6 +21,7 @@ from pbdpomdp.world import World
 __all__ = ["Config", "run", "SOCKET_POSITION", "conditions"]
 
 STUDY = "generalisation"
+TITLE = "Generalisation: the socket in the upper-right corner"
 SOCKET_POSITION = (-0.30, 0.13)
 
 
@@ -56,5 +57,5 @@ def run(config: Config, runner: Runner | None = None, learned: dict[str, Any] | 
                              config.seed, runner, config.to_json())
     world = World(socket=config.settings.socket).with_socket_at(*SOCKET_POSITION)
     makers = [m for m in exp1.figure_makers(grouped, world, prefix=STUDY) if "contacts" not in m[1]]
-    return SearchResults(STUDY, "Generalisation: the socket in the upper-right corner", config, grouped,
+    return SearchResults(STUDY, TITLE, config, grouped,
                          findings(grouped), figure_makers=makers)

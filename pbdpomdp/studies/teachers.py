@@ -50,6 +50,8 @@ __all__ = ["Config", "Results", "run", "from_demos", "trial_statistics", "group_
 
 log = logging.getLogger(__name__)
 
+TITLE = "The teachers' own statistics (§4.3.1, Appendix 4.8.1)"
+
 #: The thesis's figures (§4.3.1, Appendix 4.8.1) for comparison.
 THESIS = {
     "time_to_edge": "9 ± 10 s (both groups, either socket)",
@@ -401,7 +403,7 @@ class Results:
         out_dir.mkdir(parents=True, exist_ok=True)
         results = write_bytes_atomic(out_dir / "results.json", json.dumps(self.to_json(), indent=1).encode())
         figure = save_figure(self, out_dir / "figures" / "teachers.png")
-        report = write_report(out_dir, "The teachers' own statistics (§4.3.1, Appendix 4.8.1)",
+        report = write_report(out_dir, TITLE,
                               [("Times and tests", self.summary_markdown())],
                               [("Fig. 4.6 (bottom): time to connect once the socket is found; time and distance "
                                 "to the socket's edge per teacher", figure)],

@@ -56,6 +56,8 @@ __all__ = ["Config", "Results", "Toy2DConfig", "Toy2DResults", "demonstrations",
 
 logger = logging.getLogger(__name__)
 
+TITLE = "The 2-D example of fitted policy evaluation and improvement (Fig. 4.7)"
+
 START = np.array([0.15, 0.5])
 GOAL = np.array([0.95, 0.5])
 #: (centre x, centre y, radius) of the two obstacles.
@@ -251,7 +253,7 @@ class Toy2DResults:
                 f"{self.straight_length:.2f}; mixtures of K = {self.gmm.n_components_}; critic converged in "
                 f"{self.critic.n_sweeps_} sweeps. Two-sided Mann-Whitney p of the lengths: {self.p_value:.3g}.\n\n"
                 + table)
-        report = write_report(out_dir, "The 2-D example of fitted policy evaluation and improvement (Fig. 4.7)",
+        report = write_report(out_dir, TITLE,
                               [("Rollouts", text)], [("Fig. 4.7: demonstrations, value, GMM and Q-EM rollouts",
                                                       figure)],
                               self.config.to_json(), self.config.seed, self.findings())

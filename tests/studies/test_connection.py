@@ -114,10 +114,10 @@ def test_config_defaults_quick_scaled_and_json():
 
 
 def test_the_cli_knows_the_study():
-    from pbdpomdp.cli.study import STUDIES, make_config
+    from pbdpomdp.studies import registry
 
-    assert STUDIES["connection"] == "pbdpomdp.studies.connection"
-    config = make_config(C, quick=False, runs=0.4)
+    assert registry.get("connection").module is C
+    config = registry.get("connection").config(quick=False, runs=0.4)
     assert config.runs == 10
 
 

@@ -129,10 +129,10 @@ def test_study_cli_bad_input(capsys, tmp_path):
 
 
 def test_study_all_quick_writes_one_report_with_every_finding(tmp_path, monkeypatch):
-    from pbdpomdp.cli import study as study_cli
+    from pbdpomdp.studies import registry
 
     # Two small studies stand for "all" (the full list is exercised by each study's own tests).
-    monkeypatch.setattr(study_cli, "STUDIES", {"toy2d": "pbdpomdp.studies.toy2d", "teachers": "pbdpomdp.studies.teachers"})
+    monkeypatch.setattr(registry, "STUDIES", (registry.get("toy2d"), registry.get("teachers")))
     assert main(["study", "all", "--quick", "--out", str(tmp_path)]) == 0
     report = (tmp_path / "report.md").read_text()
     assert "[toy2d](toy2d/report.md)" in report and "[teachers](teachers/report.md)" in report

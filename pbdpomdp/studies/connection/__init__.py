@@ -68,6 +68,8 @@ __all__ = ["Config", "ConnectionSettings", "ConnectionResults", "run", "robot_ro
 
 log = logging.getLogger(__name__)
 
+TITLE = "Connection phase on the KUKA LWR4 (§4.6.5)"
+
 
 # -- the study ------------------------------------------------------------------------------------------------
 def teacher_tasks(config: Config) -> list[Task]:
@@ -161,7 +163,7 @@ def run(config: Config, runner: Runner | None = None, learned: dict[str, Any] | 
     sections = [("Set-up", _setup_text(config, wrench_policy)),
                 ("Run time", "Wall-clock seconds (this run; resumed rollouts cost nothing): " + ", ".join(
                     f"{k} {v:g}" for k, v in timings.items()))]
-    return ConnectionResults(STUDY, "Connection phase on the KUKA LWR4 (§4.6.5)", config, grouped, findings(grouped),
+    return ConnectionResults(STUDY, TITLE, config, grouped, findings(grouped),
                              sections=sections, figure_makers=figure_makers(grouped, config.connection), extra=extra)
 
 
