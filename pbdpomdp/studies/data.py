@@ -20,17 +20,18 @@ from pbdpomdp.estimation import ACTIVE_THRESHOLD, PointMassFilter
 from pbdpomdp.io.dataset import DemoSet, Demonstration
 from pbdpomdp.policy.learn import learn_policy
 from pbdpomdp.studies import exp1
-from pbdpomdp.studies.results import SearchResults, SearchStudyConfig
-from pbdpomdp.studies.runner import Runner, Task
+from pbdpomdp.studies.common.results import SearchResults, SearchStudyConfig
+from pbdpomdp.studies.common.runner import Runner, Task
 from pbdpomdp.studies.search import (successes, local_jobs, RolloutSettings, baseline_policies, distances,
                                      run_conditions, search_grid, search_rollout, study_learn_config,
                                      teacher_demonstrations)
-from pbdpomdp.studies.stats import ALPHA, Finding, directional_finding
+from pbdpomdp.studies.common.stats import ALPHA, Finding, directional_finding
 from pbdpomdp.world import World
 
 __all__ = ["Config", "run", "worst_teachers", "q_greedy_demonstrations"]
 
 STUDY = "data"
+TITLE = "Importance of data: the worst teachers and Q-Greedy"
 
 
 @dataclass(frozen=True)
@@ -152,7 +153,7 @@ def run(config: Config, runner: Runner | None = None) -> SearchResults:
     makers = [m for m in makers if "contacts" not in m[1]]
     extra = {"worst_teachers": worst, "q_greedy_demonstrations": len(demos),
              "q_greedy_successes": int(sum(d.meta["success"] for d in demos))}
-    results = SearchResults(STUDY, "Importance of data: the worst teachers and Q-Greedy", config, grouped,
+    results = SearchResults(STUDY, TITLE, config, grouped,
                             findings(grouped, worst), figure_makers=makers, extra=extra)
     results.sections.append(("Data", f"Worst two teachers by median distance to the socket's edge on socket A: "
                                      f"{', '.join(f'#{t}' for t in worst)}. Q-Greedy learned from {len(demos)} noisy-greedy "

@@ -41,14 +41,16 @@ from scipy import stats
 from pbdpomdp import __version__
 from pbdpomdp.protocol import PROTOCOL_TIME_LIMIT
 from pbdpomdp.io.dataset import Demonstration, DemoSet
-from pbdpomdp.studies.report import markdown_table, write_bytes_atomic, write_report
-from pbdpomdp.studies.runner import Runner, Task
-from pbdpomdp.studies.stats import ALPHA, Finding
+from pbdpomdp.studies.common.report import markdown_table, write_bytes_atomic, write_report
+from pbdpomdp.studies.common.runner import Runner, Task
+from pbdpomdp.studies.common.stats import ALPHA, Finding
 
 __all__ = ["Config", "Results", "run", "from_demos", "trial_statistics", "group_table", "socket_anova",
            "linear_model", "teacher_table", "THESIS"]
 
 log = logging.getLogger(__name__)
+
+TITLE = "The teachers' own statistics (§4.3.1, Appendix 4.8.1)"
 
 #: The thesis's figures (§4.3.1, Appendix 4.8.1) for comparison.
 THESIS = {
@@ -404,7 +406,7 @@ class Results:
 
         results = write_bytes_atomic(out_dir / "results.json", json.dumps(self.to_json(), indent=1).encode())
         figure = save_figure(self, out_dir / "figures" / "teachers.png")
-        report = write_report(out_dir, "The teachers' own statistics (§4.3.1, Appendix 4.8.1)",
+        report = write_report(out_dir, TITLE,
                               [("Times and tests", self.summary_markdown())],
                               [("Fig. 4.6 (bottom): time to connect once the socket is found; time and distance "
                                 "to the socket's edge per teacher", figure)],

@@ -56,6 +56,8 @@ __all__ = ["Config", "Results", "Toy2DConfig", "Toy2DResults", "demonstrations",
 
 logger = logging.getLogger(__name__)
 
+TITLE = "The 2-D example of fitted policy evaluation and improvement (Fig. 4.7)"
+
 START = np.array([0.15, 0.5])
 GOAL = np.array([0.95, 0.5])
 #: (centre x, centre y, radius) of the two obstacles.
@@ -217,7 +219,7 @@ class Toy2DResults:
 
     def findings(self) -> list:
         """The chapter's claims for Fig. 4.7 with their verdicts (one-sided Mann-Whitney tests)."""
-        from pbdpomdp.studies.stats import Finding, directional_finding, less_than
+        from pbdpomdp.studies.common.stats import Finding, directional_finding, less_than
 
         lengths = directional_finding(
             "toy2d", "Q-EM rollouts are shorter than GMM rollouts", "§4.4.2, Fig. 4.7",
@@ -234,7 +236,7 @@ class Toy2DResults:
         """Write ``toy2d.png``, ``summary.json`` and ``report.md`` into ``out_dir``; returns the files."""
         import json
 
-        from pbdpomdp.studies.report import markdown_table, write_bytes_atomic, write_report
+        from pbdpomdp.studies.common.report import markdown_table, write_bytes_atomic, write_report
 
         from pbdpomdp.studies.figures_toy2d import save_figure
 
@@ -254,7 +256,7 @@ class Toy2DResults:
                 f"{self.straight_length:.2f}; mixtures of K = {self.gmm.n_components_}; critic converged in "
                 f"{self.critic.n_sweeps_} sweeps. Two-sided Mann-Whitney p of the lengths: {self.p_value:.3g}.\n\n"
                 + table)
-        report = write_report(out_dir, "The 2-D example of fitted policy evaluation and improvement (Fig. 4.7)",
+        report = write_report(out_dir, TITLE,
                               [("Rollouts", text)], [("Fig. 4.7: demonstrations, value, GMM and Q-EM rollouts",
                                                       figure)],
                               self.config.to_json(), self.config.seed, self.findings())

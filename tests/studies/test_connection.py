@@ -20,8 +20,8 @@ from pbdpomdp.policy.baselines import GreedyPolicy
 from pbdpomdp.policy.base import BasePolicy
 from pbdpomdp.policy.control import ControllerConfig
 from pbdpomdp.studies import connection as C
+from pbdpomdp.studies.common.runner import Runner
 from pbdpomdp.studies.connection.settings import STUDY_CONTROLLER
-from pbdpomdp.studies.runner import Runner
 from pbdpomdp.world import Box, ContactFeature, World
 
 SHORT = C.ConnectionSettings(time_limit=2.5, teacher_time_limit=2.0, settle_time=0.5)
@@ -148,10 +148,10 @@ def test_results_json_of_earlier_versions_reads_back():
 
 
 def test_the_cli_knows_the_study():
-    from pbdpomdp.cli.study import STUDIES, make_config
+    from pbdpomdp.studies import registry
 
-    assert STUDIES["connection"] == "pbdpomdp.studies.connection"
-    config = make_config(C, quick=False, runs=0.4)
+    assert registry.get("connection").module is C
+    config = registry.get("connection").config(quick=False, runs=0.4)
     assert config.runs == 10
 
 

@@ -12,7 +12,7 @@ from pbdpomdp.envs.search import SearchConfig, SearchEnv
 from pbdpomdp.estimation import PointMassFilter
 from pbdpomdp.policy import registry as policy_registry
 from pbdpomdp.studies import exp1, exp2, exp3, generalisation
-from pbdpomdp.studies.runner import Runner
+from pbdpomdp.studies.common.runner import Runner
 from pbdpomdp.studies.search import (Condition, RolloutSettings, search_grid, search_rollout, search_workspace,
                                      start)
 from pbdpomdp.world import Box, World
@@ -129,10 +129,10 @@ def test_study_cli_bad_input(capsys, tmp_path):
 
 
 def test_study_all_quick_writes_one_report_with_every_finding(tmp_path, monkeypatch):
-    from pbdpomdp.cli import study as study_cli
+    from pbdpomdp.studies import registry
 
     # Two small studies stand for "all" (the full list is exercised by each study's own tests).
-    monkeypatch.setattr(study_cli, "STUDIES", {"toy2d": "pbdpomdp.studies.toy2d", "teachers": "pbdpomdp.studies.teachers"})
+    monkeypatch.setattr(registry, "STUDIES", (registry.get("toy2d"), registry.get("teachers")))
     assert main(["study", "all", "--quick", "--out", str(tmp_path)]) == 0
     report = (tmp_path / "report.md").read_text()
     assert "[toy2d](toy2d/report.md)" in report and "[teachers](teachers/report.md)" in report
@@ -140,7 +140,7 @@ def test_study_all_quick_writes_one_report_with_every_finding(tmp_path, monkeypa
 
 
 def test_a_results_folder_of_other_conditions_is_refused_not_resumed(tmp_path):
-    from pbdpomdp.studies.runner import StoreMismatch
+    from pbdpomdp.studies.common.runner import StoreMismatch
     from pbdpomdp.studies.search import run_conditions
 
     policies = {"Greedy": policy_registry.make("greedy")}

@@ -61,13 +61,15 @@ from pbdpomdp.studies.connection.results import ConnectionResults, connected_dis
 from pbdpomdp.studies.connection.rollouts import _inserting, _Track, robot_rollout, teacher_rollout
 from pbdpomdp.studies.connection.settings import HUMAN, POLICIES, SOCKETS, STUDY, Config, ConnectionSettings
 from pbdpomdp.studies.connection.wrench import learn_pi_theta2, wrench_demonstrations
-from pbdpomdp.studies.runner import Runner, Task
+from pbdpomdp.studies.common.runner import Runner, Task
 from pbdpomdp.world import World
 
 __all__ = ["Config", "ConnectionSettings", "ConnectionResults", "run", "robot_rollout", "teacher_rollout",
            "findings", "policies_for", "cached_policies", "connection_spiral", "SOCKETS", "POLICIES", "HUMAN"]
 
 log = logging.getLogger(__name__)
+
+TITLE = "Connection phase on the KUKA LWR4 (§4.6.5)"
 
 
 # -- the study ------------------------------------------------------------------------------------------------
@@ -162,7 +164,7 @@ def run(config: Config, runner: Runner | None = None, learned: dict[str, Any] | 
     sections = [("Set-up", _setup_text(config, wrench_policy)),
                 ("Run time", "Wall-clock seconds (this run; resumed rollouts cost nothing): " + ", ".join(
                     f"{k} {v:g}" for k, v in timings.items()))]
-    return ConnectionResults(STUDY, "Connection phase on the KUKA LWR4 (§4.6.5)", config, grouped, findings(grouped),
+    return ConnectionResults(STUDY, TITLE, config, grouped, findings(grouped),
                              sections=sections, figure_makers=figure_makers(grouped, config.connection), extra=extra)
 
 
