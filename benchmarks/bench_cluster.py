@@ -14,7 +14,7 @@ from distributed import LocalCluster
 from pbdpomdp.policy import registry as policy_registry
 from pbdpomdp.studies import exp1
 from pbdpomdp.studies.common.runner import Runner
-from pbdpomdp.studies.search import RolloutSettings, rollout_tasks
+from pbdpomdp.studies.common.search import RolloutSettings, rollout_tasks
 
 
 def throughput(n_workers: int, tasks) -> tuple[float, dict]:

@@ -130,7 +130,7 @@ def cpu_rollout() -> tuple[float, float, int]:
     """One connection-study robot rollout: (CPU ms per control step, of which env.step, steps)."""
     from pbdpomdp.envs.kuka import env as kuka_env
     from pbdpomdp.studies import connection
-    from pbdpomdp.studies.search import baseline_policies
+    from pbdpomdp.studies.common.search import baseline_policies
 
     params = {"socket": "A", "settings": connection.ConnectionSettings(), "policy": baseline_policies()["Greedy"],
               "wrench_policy": None}

@@ -42,7 +42,10 @@ def measure(repeat: int, max_steps: int) -> dict:
     except ImportError:  # an older checkout (the peer)
         from pbdpomdp.policy.baselines import make_policy
     from pbdpomdp.studies import exp1
-    from pbdpomdp.studies.search import RolloutSettings, search_rollout
+    try:
+        from pbdpomdp.studies.common.search import RolloutSettings, search_rollout
+    except ImportError:  # an older checkout (the peer)
+        from pbdpomdp.studies.search import RolloutSettings, search_rollout
 
     settings = RolloutSettings(max_steps=max_steps)
     makers = {"GMM": _gmm, "Greedy": lambda: make_policy("greedy"), "Spiral": lambda: make_policy("spiral"),

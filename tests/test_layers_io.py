@@ -13,7 +13,7 @@ import pbdpomdp
 PACKAGE = Path(pbdpomdp.__file__).parent
 
 #: Glob patterns (relative to the package) of the modules that may draw and print.
-ALLOWED = ("studies/figures*.py", "studies/connection/figures.py", "benchmarks/figures.py",
+ALLOWED = ("studies/common/figures/*.py", "studies/connection/figures.py", "benchmarks/figures.py",
            "envs/kuka/render.py", "cli/*.py")
 
 
@@ -54,5 +54,5 @@ def test_the_walk_finds_what_it_looks_for(tmp_path):
                       "    from matplotlib.figure import Figure\n    print('x')\n")
     assert drawing_and_printing(module) == ["4: import matplotlib.pyplot", "5: import matplotlib.figure",
                                             "6: print(...)"]
-    assert allowed(Path("studies/figures_toy2d.py")) and allowed(Path("cli/bench.py"))
+    assert allowed(Path("studies/common/figures/toy2d.py")) and allowed(Path("cli/bench.py"))
     assert not allowed(Path("studies/toy2d.py")) and not allowed(Path("studies/connection/cli/x.py"))

@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     from pbdpomdp.protocol import run_protocol
     from pbdpomdp.studies import exp1
     from pbdpomdp.studies.common.runner import Runner
-    from pbdpomdp.studies.search import RolloutSettings, learn_gmm_qem, search_grid
+    from pbdpomdp.studies.common.search import RolloutSettings, learn_gmm_qem, search_grid
     from pbdpomdp.world import World
 
     out: Path = args.out

@@ -7,9 +7,8 @@
   :mod:`.data` (importance of data), :mod:`.generalisation` (a moved socket), :mod:`.teachers`
   (the teachers' own statistics), :mod:`.toy2d` (the 2-D example of Fig. 4.7) and the sub-package
   :mod:`.connection` (the connection phase on the robot).
-* :mod:`.search` — the search studies' rollout, conditions and policies (its compiled loop is
-  :mod:`._search_loop`).
-* :mod:`.common` — what every study uses: :mod:`~.common.runner` (parallel, resumable rollouts),
+* :mod:`.common` — what every study uses: :mod:`~.common.search` (the search studies' rollout,
+  conditions and policies; its compiled loop is :mod:`~.common.search_loop`), :mod:`~.common.runner` (parallel, resumable rollouts),
   :mod:`~.common.results` (search-study configs and results), :mod:`~.common.stats` (tests and
   findings), :mod:`~.common.report` (report.md) and :mod:`~.common.figures` (the PNG figures).
 """

@@ -22,7 +22,7 @@ from pbdpomdp.policy.learn import learn_policy
 from pbdpomdp.studies import exp1
 from pbdpomdp.studies.common.results import SearchResults, SearchStudyConfig
 from pbdpomdp.studies.common.runner import Runner, Task
-from pbdpomdp.studies.search import (successes, local_jobs, RolloutSettings, baseline_policies, distances,
+from pbdpomdp.studies.common.search import (successes, local_jobs, RolloutSettings, baseline_policies, distances,
                                      run_conditions, search_grid, search_rollout, study_learn_config,
                                      teacher_demonstrations)
 from pbdpomdp.studies.common.stats import ALPHA, Finding, directional_finding
@@ -110,7 +110,7 @@ def findings(grouped: dict, worst: list[int]) -> list[Finding]:
 
 def learning_jobs(config: Config, worst: list[int], greedy_demos: DemoSet) -> list[tuple[str, tuple]]:
     """(policy name, learn_policy arguments) of the study's five policies: GMM and Q-EM of each worst
-    teacher (exactly as :func:`~pbdpomdp.studies.search.learned_policies` learns them) and Q-Greedy,
+    teacher (exactly as :func:`~pbdpomdp.studies.common.search.learned_policies` learns them) and Q-Greedy,
     the longest first."""
     demos = teacher_demonstrations(config.seed, config.trials_per_socket).select(socket="A")
     teacher_config = study_learn_config(demos, config.weight_rescaling, config.em_samples)

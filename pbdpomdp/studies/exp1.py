@@ -18,7 +18,7 @@ from scipy import stats
 from pbdpomdp.studies.common import figures
 from pbdpomdp.studies.common.results import SearchResults, SearchStudyConfig
 from pbdpomdp.studies.common.runner import Runner
-from pbdpomdp.studies.search import (successes, Condition, local_jobs, baseline_policies, distances, learned_policies, run_conditions,
+from pbdpomdp.studies.common.search import (successes, Condition, local_jobs, baseline_policies, distances, learned_policies, run_conditions,
                                      start)
 from pbdpomdp.studies.common.stats import ALPHA, Finding, directional_finding
 from pbdpomdp.world import World

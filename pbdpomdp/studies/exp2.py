@@ -15,7 +15,7 @@ from typing import Any
 from pbdpomdp.studies import exp1
 from pbdpomdp.studies.common.results import SearchResults, SearchStudyConfig
 from pbdpomdp.studies.common.runner import Runner
-from pbdpomdp.studies.search import successes, Condition, distances, run_conditions, start
+from pbdpomdp.studies.common.search import successes, Condition, distances, run_conditions, start
 from pbdpomdp.studies.common.stats import Finding, directional_finding
 from pbdpomdp.world import World
 

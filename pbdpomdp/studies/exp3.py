@@ -18,7 +18,7 @@ from pbdpomdp.studies import exp1
 from pbdpomdp.studies.common import figures
 from pbdpomdp.studies.common.results import SearchResults, SearchStudyConfig
 from pbdpomdp.studies.common.runner import Runner
-from pbdpomdp.studies.search import (successes, START_BOX, Condition, RolloutSettings, distances, run_conditions,
+from pbdpomdp.studies.common.search import (successes, START_BOX, Condition, RolloutSettings, distances, run_conditions,
                                      teacher_demonstrations)
 from pbdpomdp.studies.common.stats import Finding, directional_finding
 from pbdpomdp.world import World

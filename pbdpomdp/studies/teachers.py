@@ -402,7 +402,7 @@ class Results:
         """Write results.json, figures/teachers.png and report.md into ``out_dir`` (atomically)."""
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
-        from pbdpomdp.studies.figures_teachers import save_figure
+        from pbdpomdp.studies.common.figures.teachers import save_figure
 
         results = write_bytes_atomic(out_dir / "results.json", json.dumps(self.to_json(), indent=1).encode())
         figure = save_figure(self, out_dir / "figures" / "teachers.png")
@@ -444,10 +444,10 @@ def _results(config: Config, trials: list[dict]) -> Results:
 
 def _shared_protocol(config: Config) -> DemoSet | None:
     """The configured teachers' demonstrations of the protocol the search studies already ran in this
-    process (:func:`pbdpomdp.studies.search.cached_teacher_demonstrations`: same seed, trials and
+    process (:func:`pbdpomdp.studies.common.search.cached_teacher_demonstrations`: same seed, trials and
     time limit, every trial seeded by (teacher, trial), so they are the trials this study would
     simulate), or None."""
-    from pbdpomdp.studies.search import cached_teacher_demonstrations
+    from pbdpomdp.studies.common.search import cached_teacher_demonstrations
 
     if config.time_limit != PROTOCOL_TIME_LIMIT:
         return None

@@ -238,7 +238,7 @@ class Toy2DResults:
 
         from pbdpomdp.studies.common.report import markdown_table, write_bytes_atomic, write_report
 
-        from pbdpomdp.studies.figures_toy2d import save_figure
+        from pbdpomdp.studies.common.figures.toy2d import save_figure
 
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)

@@ -411,7 +411,7 @@ def test_float_norm_of_a_step_is_np_linalg_norm():
 
 def test_search_rollout_distance_is_the_sum_of_norms():
     from pbdpomdp.policy import registry as policy_registry
-    from pbdpomdp.studies.search import Condition, RolloutSettings, search_rollout
+    from pbdpomdp.studies.common.search import Condition, RolloutSettings, search_rollout
 
     condition = Condition("near", (0.02, 0.15, 0.1), (0.0, 0.1, 0.05), (0.05, 0.2, 0.15))
     result = search_rollout({"policy": policy_registry.make("greedy"), "condition": condition, "settings": RolloutSettings(max_steps=600), "record": True},

@@ -1,4 +1,4 @@
-"""The compiled rollout loop (pbdpomdp.studies._search_loop) against search_rollout's Python loop, float for float.
+"""The compiled rollout loop (pbdpomdp.studies.common.search_loop) against search_rollout's Python loop, float for float.
 
 ``search_rollout(params, rng)`` takes the compiled loop for the studies' configurations and the
 Python loop with ``params["fast"] = False`` (the reference). Every float of every result must be equal
@@ -20,8 +20,9 @@ from pbdpomdp.estimation.models import MotionModel
 from pbdpomdp.policy.baselines import GreedyPolicy
 from pbdpomdp.policy.registry import make as make_policy
 from pbdpomdp.policy.control import ControllerConfig, SearchAgent, SearchController
-from pbdpomdp.studies import _search_loop, exp1, exp2
-from pbdpomdp.studies.search import Condition, RolloutSettings, search_grid, search_rollout, start
+from pbdpomdp.studies import exp1, exp2
+from pbdpomdp.studies.common import search_loop
+from pbdpomdp.studies.common.search import Condition, RolloutSettings, search_grid, search_rollout, start
 from pbdpomdp.world import World
 from tests.policy.test_rollout_fast_path import toy_gmm  # noqa: E402
 
@@ -195,7 +196,7 @@ def test_the_kernel_rule_decides_which_loop_runs(captured, monkeypatch):
                        agent_for(make_policy("greedy"), PointMassFilter(world, search_grid(), motion=NoisyMotion()))):
         assert agent.kernels() is None
     calls = []
-    monkeypatch.setattr(_search_loop, "steps", lambda *args: calls.append(args) or pytest.fail("compiled loop taken"))
+    monkeypatch.setattr(search_loop, "steps", lambda *args: calls.append(args) or pytest.fail("compiled loop taken"))
     for policy in (make_policy("random"), StubbornGreedy()):
         result = search_rollout({"policy": policy, "condition": EXP1[0], "settings": RolloutSettings(max_steps=200)},
                                 np.random.default_rng(0))
@@ -215,7 +216,7 @@ def test_options_outside_the_studies_defaults_agree_too(captured):
             env, agent = agent_for(make_policy("greedy"), filt, controller)
             step = env.reset(start=np.array(EXP1[0].start))
             if fast:
-                outcomes.append(_search_loop.run(env, agent, step, 10, None))
+                outcomes.append(search_loop.run(env, agent, step, 10, None))
             else:
                 steps = 0
                 while not step.last():
@@ -235,4 +236,4 @@ def test_an_observation_the_agent_rejects_raises_as_it_does():
     with pytest.raises(ValueError, match="finite"):
         agent.act(step.observation | {"velocity": env._out[6:9].copy()})
     with pytest.raises(ValueError, match="finite"):
-        _search_loop.run(env, agent, step, 10, None)
+        search_loop.run(env, agent, step, 10, None)

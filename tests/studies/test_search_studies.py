@@ -13,7 +13,7 @@ from pbdpomdp.estimation import PointMassFilter
 from pbdpomdp.policy import registry as policy_registry
 from pbdpomdp.studies import exp1, exp2, exp3, generalisation
 from pbdpomdp.studies.common.runner import Runner
-from pbdpomdp.studies.search import (Condition, RolloutSettings, search_grid, search_rollout, search_workspace,
+from pbdpomdp.studies.common.search import (Condition, RolloutSettings, search_grid, search_rollout, search_workspace,
                                      start)
 from pbdpomdp.world import Box, World
 
@@ -141,7 +141,7 @@ def test_study_all_quick_writes_one_report_with_every_finding(tmp_path, monkeypa
 
 def test_a_results_folder_of_other_conditions_is_refused_not_resumed(tmp_path):
     from pbdpomdp.studies.common.runner import StoreMismatch
-    from pbdpomdp.studies.search import run_conditions
+    from pbdpomdp.studies.common.search import run_conditions
 
     policies = {"Greedy": policy_registry.make("greedy")}
     short = RolloutSettings(max_steps=50)
@@ -161,7 +161,7 @@ def test_the_data_study_learns_each_worst_teachers_policies_as_learned_policies_
     from joblib import Parallel, delayed
 
     from pbdpomdp.studies import data
-    from pbdpomdp.studies.search import learned_policies, teacher_demonstrations
+    from pbdpomdp.studies.common.search import learned_policies, teacher_demonstrations
 
     config = dataclasses.replace(data.Config.quick(), trials_per_socket=1)
     teacher = 7

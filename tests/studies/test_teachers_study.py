@@ -153,7 +153,7 @@ def test_after_the_search_studies_ran_the_protocol_the_study_reports_on_it(tmp_p
     seeded by (teacher, trial), so these are the trials it would simulate, as the test above shows)
     instead of simulating it again."""
     from pbdpomdp.studies.common.runner import Runner
-    from pbdpomdp.studies.search import cached_teacher_demonstrations, teacher_demonstrations
+    from pbdpomdp.studies.common.search import cached_teacher_demonstrations, teacher_demonstrations
 
     config = S.Config(trials_per_socket=1, teachers=(4, 9), seed=5)
     assert cached_teacher_demonstrations(5, 1) is None

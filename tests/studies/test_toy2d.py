@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from pbdpomdp.studies import toy2d
-from pbdpomdp.studies.figures_toy2d import save_figure
+from pbdpomdp.studies.common.figures.toy2d import save_figure
 from pbdpomdp.studies.toy2d import GOAL, START, Toy2DConfig, run
 
 SMALL = Toy2DConfig(seed=1, n_rollouts=6, n_components=12, max_steps=250)

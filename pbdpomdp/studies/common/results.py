@@ -19,7 +19,7 @@ import numpy as np
 
 from pbdpomdp import __version__
 from pbdpomdp.studies.common.report import markdown_table, write_report
-from pbdpomdp.studies.search import EM_SAMPLES, RolloutSettings, distances
+from pbdpomdp.studies.common.search import EM_SAMPLES, RolloutSettings, distances
 from pbdpomdp.studies.common.stats import Finding, pairwise, summarise
 
 __all__ = ["SearchStudyConfig", "SearchResults", "distance_table", "pairwise_table", "json_default"]
@@ -51,7 +51,7 @@ class SearchStudyConfig:
     settings : RolloutSettings
     weight_rescaling : {"rank", "linear"}
         How the Q-EM policies turn TD errors into weights
-        (:func:`pbdpomdp.studies.search.study_learn_config`; "linear" is the chapter's map).
+        (:func:`pbdpomdp.studies.common.search.study_learn_config`; "linear" is the chapter's map).
     em_samples : int
         About how many policy samples EM fits the mixtures on (30,000; a quick run: 5,000).
     """

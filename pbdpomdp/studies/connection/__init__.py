@@ -7,7 +7,7 @@ by default 6 mm from the wall and 7.5 cm right of the socket's centre, so the pl
 true start (±4 mm, ±1 cm) and spread uniformly along z over the sockets' height (z ∈ [−6, 6] cm
 about the socket's centre), on a 5 mm grid around the socket. The same start serves sockets A, B
 and C; the policies were learned on socket-A demonstrations only (the kinematic teachers' protocol,
-:func:`pbdpomdp.studies.search.learned_policies`).
+:func:`pbdpomdp.studies.common.search.learned_policies`).
 
 The plug's pins have domed ends (``pin_tip="round"``, :class:`~pbdpomdp.envs.kuka.ModelConfig`), as
 the round pins of real mains plugs do, in holes with the same 0.5 mm clearance: pressed at 3 N with

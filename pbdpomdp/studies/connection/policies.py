@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from pbdpomdp.studies.connection.settings import Config, ConnectionSettings
-from pbdpomdp.studies.search import baseline_policies, learned_policies
+from pbdpomdp.studies.common.search import baseline_policies, learned_policies
 from pbdpomdp.world import World
 
 
@@ -63,7 +63,7 @@ def policies_for(config: Config, learned: dict[str, Any] | None = None, n_jobs: 
 def connection_spiral(socket: str, settings: ConnectionSettings):
     """The industrial spiral search for the holes (§4.2.1) on ``socket``'s face.
 
-    Two things differ from the search phase's Spiral (:func:`~pbdpomdp.studies.search.baseline_policies`):
+    Two things differ from the search phase's Spiral (:func:`~pbdpomdp.studies.common.search.baseline_policies`):
     the pitch is ``settings.spiral_pitch`` (3 mm), below the 4-5 mm band a turn sweeps with the pins'
     rounded ends (they drop into holes they pass within ~2 mm of; the search phase's 2 cm pitch, made
     to sweep a socket face, passes between the holes), and the belief counts as "on the surface" up to

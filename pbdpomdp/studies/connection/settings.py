@@ -36,7 +36,7 @@ import numpy as np
 from pbdpomdp.pin_world import pin_world
 from pbdpomdp.policy.control import ControllerConfig
 from pbdpomdp.studies.common.results import SearchStudyConfig
-from pbdpomdp.studies.search import RolloutSettings
+from pbdpomdp.studies.common.search import RolloutSettings
 from pbdpomdp.world import Box, World
 
 STUDY = "connection"

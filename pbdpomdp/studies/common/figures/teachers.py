@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pbdpomdp.studies.report import write_bytes_atomic
+from pbdpomdp.studies.common.report import write_bytes_atomic
 from pbdpomdp.studies.teachers import Results, known_values
 
 __all__ = ["save_figure"]

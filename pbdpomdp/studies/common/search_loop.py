@@ -1,4 +1,4 @@
-"""The compiled loop of :func:`pbdpomdp.studies.search.search_rollout`: agent step + world step, many steps
+"""The compiled loop of :func:`pbdpomdp.studies.common.search.search_rollout`: agent step + world step, many steps
 per call.
 
 :func:`steps` composes the agent's step kernel (:func:`pbdpomdp.policy._agent_step.step`, itself the

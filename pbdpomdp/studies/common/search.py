@@ -20,8 +20,8 @@ from pbdpomdp.envs.search import START_REGION, SearchConfig, SearchEnv
 from pbdpomdp.estimation import ACTIVE_THRESHOLD, Grid, PointMassFilter
 from pbdpomdp.estimation.priors import uniform_with_mode
 from pbdpomdp.policy.control import ControllerConfig, SearchAgent, SearchController
-from pbdpomdp.studies import _search_loop
-from pbdpomdp.studies.runner import Runner, Task
+from pbdpomdp.studies.common import search_loop
+from pbdpomdp.studies.common.runner import Runner, Task
 from pbdpomdp.world import Box, ContactFeature, World
 
 __all__ = [
@@ -158,7 +158,7 @@ def search_rollout(params: dict, rng: np.random.Generator) -> dict:
     """One search: ``params`` holds "policy" (a Policy), "condition" and "settings"; JSON-able result.
 
     When the world, filter, policy and controller each have a step kernel (the kernel rule) the steps
-    run in one compiled loop composed of those kernels (:mod:`pbdpomdp.studies._search_loop`);
+    run in one compiled loop composed of those kernels (:mod:`pbdpomdp.studies.common.search_loop`);
     ``params["fast"] = False`` runs the Python loop below (``env.step(agent.act(...))``).
     """
     condition: Condition = params["condition"]
@@ -178,7 +178,7 @@ def search_rollout(params: dict, rng: np.random.Generator) -> dict:
     agent.reset(condition.prior_on(grid), agent_rng)
     step = env.reset()
     if params.get("fast", True):  # the same loop compiled from the components' kernels
-        result = _search_loop.run(env, agent, step, settings.path_stride, _RECORDED if params.get("record") else None)
+        result = search_loop.run(env, agent, step, settings.path_stride, _RECORDED if params.get("record") else None)
         if result is not None:
             return result
     last = np.array(step.observation["true_position"])
