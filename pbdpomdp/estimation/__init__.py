@@ -7,6 +7,7 @@ from pbdpomdp.estimation.compress import compress, gaussian_entropy, histogram, 
 from pbdpomdp.estimation.models import ContactLikelihood, GridLikelihood, MotionModel
 from pbdpomdp.estimation.pmf import ACTIVE_THRESHOLD, PointMassFilter
 from pbdpomdp.estimation.particle import ParticleFilter
+from pbdpomdp.estimation.coarse import CoarseEntropyFilter
 
 __all__ = [
     "ACTIVE_THRESHOLD", "Belief", "CoarseEntropyFilter", "ContactLikelihood", "Filter", "Grid", "GridLikelihood", "MotionModel",

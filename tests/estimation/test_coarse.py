@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from pbdpomdp.estimation import Belief, CoarseEntropyFilter, Grid, make_filter
+from pbdpomdp.estimation import Belief, CoarseEntropyFilter, Grid
+from pbdpomdp.estimation import registry as filter_registry
 from pbdpomdp.world import Box, World
 
 
@@ -55,7 +56,7 @@ def test_the_entropy_is_that_of_the_covariance_widened_by_the_extra_variance():
 
 def test_only_public_methods_and_attributes_of_the_wrapped_filter_are_used():
     world = World.default("A")
-    wrapped = make_filter("pmf-coarse", world, grid=Grid([0.0, -0.06, -0.06], [0.06, 0.06, 0.06], 0.004))
+    wrapped = filter_registry.make("pmf-coarse", world=world, grid=Grid([0.0, -0.06, -0.06], [0.06, 0.06, 0.06], 0.004))
     for name in ("_predict_unchecked", "_update_unchecked", "_belief_floats", "_belief_from"):
         assert not hasattr(type(wrapped), name)
         with pytest.raises(AttributeError):
@@ -74,7 +75,7 @@ def test_an_agent_sees_the_coarse_entropy():
 
     world = World.default("A")
     grid = Grid([0.0, -0.1, -0.08], [0.06, 0.1, 0.08], 0.004)
-    wrapped = make_filter("pmf-coarse", world, grid=grid, entropy_resolution=0.01, active_threshold=1e-9)
+    wrapped = filter_registry.make("pmf-coarse", world=world, grid=grid, entropy_resolution=0.01, active_threshold=1e-9)
     agent = SearchAgent(wrapped, GreedyPolicy(), world=world)
     agent.reset(Box([0.004, -0.09, -0.03], [0.012, -0.06, 0.03]), np.random.default_rng(0))
     for t in range(60):
@@ -93,8 +94,8 @@ def test_the_registered_filter_is_the_pmf_with_the_coarse_cells_entropy():
     world = World.default("A")
     grid = Grid([0.0, -0.1, -0.08], [0.06, 0.1, 0.08], 0.004)
     options = {"grid": grid, "miss": 0.1, "active_threshold": 1e-9}
-    coarse = make_filter("pmf-coarse", world, entropy_resolution=0.01, **options)
-    plain = make_filter("pmf", world, **options)
+    coarse = filter_registry.make("pmf-coarse", world=world, entropy_resolution=0.01, **options)
+    plain = filter_registry.make("pmf", world=world, **options)
     extra = (0.01**2 - 0.004**2) / 12
     assert isinstance(coarse, CoarseEntropyFilter) and coarse.extra_variance == extra
     prior = Box([0.004, -0.09, -0.03], [0.012, -0.06, 0.03])
@@ -121,7 +122,7 @@ def test_the_registered_filter_is_the_pmf_with_the_coarse_cells_entropy():
 def test_the_coarse_cells_must_not_be_finer_than_the_grid():
     grid = Grid([0.0, -0.06, -0.06], [0.06, 0.06, 0.06], 0.004)
     with pytest.raises(ValueError, match="entropy_resolution"):
-        make_filter("pmf-coarse", World.default("A"), grid=grid, entropy_resolution=0.002)
+        filter_registry.make("pmf-coarse", world=World.default("A"), grid=grid, entropy_resolution=0.002)
     with pytest.raises(ValueError, match="entropy_resolution"):
-        make_filter("pmf-coarse", World.default("A"), grid=grid, entropy_resolution=float("nan"))
-    assert make_filter("pmf-coarse", World.default("A"), grid=grid, entropy_resolution=0.004).extra_variance == 0.0
+        filter_registry.make("pmf-coarse", world=World.default("A"), grid=grid, entropy_resolution=float("nan"))
+    assert filter_registry.make("pmf-coarse", world=World.default("A"), grid=grid, entropy_resolution=0.004).extra_variance == 0.0

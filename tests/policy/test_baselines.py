@@ -10,11 +10,11 @@ from pbdpomdp.policy.baselines import (
     NoisyGreedyDemonstrator,
     RandomPolicy,
     SpiralPolicy,
-    make_policy,
-    policy_names,
-    register_policy,
 )
 from pbdpomdp.policy.gmm import GaussianMixture
+from pbdpomdp.policy.registry import make as make_policy
+from pbdpomdp.policy.registry import names as policy_names
+from pbdpomdp.policy.registry import register as register_policy
 
 
 def small_gmm():
