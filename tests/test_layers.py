@@ -5,10 +5,8 @@ import os
 import subprocess
 import sys
 import textwrap
-import warnings
 from pathlib import Path
 
-import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -27,9 +27,7 @@ motion blocked from above into the wall, so we flip it to keep the stated purpos
 beta_2)`` with x_g the socket (the origin of the socket frame) and x_hat the most likely position;
 defaults 0.5-1 cm/s (about 1 cm/s, §4.7).
 
-**Wrench policy** pi_theta2 (§4.4, §4.5.1): a mixture over [omega (3, rad/s), phi (6)] whose
-conditional pi(omega | phi) gives the angular velocity during the insertion, sampled as in the
-chapter (or its expectation).
+**Wrench policy** pi_theta2 (§4.4, §4.5.1): :class:`pbdpomdp.policy.wrench.WrenchPolicy`.
 
 **Hybrid force control** (§4.5.1). On surface contact the x component of the command regulates the
 sensed force toward 3 N along -x: ``v_x = -k_F (3 N - F_x) + nu max(xdot_x, 0)`` (the second term
@@ -67,13 +65,11 @@ from pbdpomdp.policy import _control_kernels as CK
 from pbdpomdp.policy import _kernels
 from pbdpomdp.policy.base import BasePolicy, PolicyKernel, check_belief, check_current, overrides, unit
 from pbdpomdp.policy.gmm import GaussianMixture
-from pbdpomdp.world import ContactFeature
 
 __all__ = [
     "ControllerConfig",
     "GMMPolicy",
     "SearchAgent",
-    "WrenchPolicy",
     "SearchController",
     "alignment_weights",
     "favoured_expectation",
@@ -89,7 +85,6 @@ _NO_GMM = (np.zeros((0, 4)), np.zeros((0, 4, 4)), np.zeros(0), np.zeros((0, 3)),
 
 #: Metadata tags of saved policies.
 POLICY_TAG = "pbdpomdp.GMMPolicy"
-WRENCH_POLICY_TAG = "pbdpomdp.WrenchPolicy"
 
 
 def _unit_rows(vectors: np.ndarray) -> np.ndarray:
@@ -480,55 +475,6 @@ class _GMRKernelState:
                       c(maps.gain[:, order, :]))
         n_components, n_out = parameters[3].shape
         return cls(maps, parameters, np.empty(n_components), np.empty((n_components, n_out)), np.empty(n_components))
-
-
-class WrenchPolicy:
-    """pi_theta2: angular velocity from the sensed wrench, GMR of omega on phi (§4.4, §4.5.1).
-
-    Parameters
-    ----------
-    model : GaussianMixture
-        Fitted mixture over [omega (3), phi (6)] (rad/s; N, N m).
-    metadata : mapping, optional
-        JSON-able description stored by :meth:`save`.
-    """
-
-    ANGULAR, WRENCH = (0, 1, 2), (3, 4, 5, 6, 7, 8)
-
-    def __init__(self, model: GaussianMixture, *, metadata: Mapping[str, Any] | None = None) -> None:
-        if not isinstance(model, GaussianMixture) or not hasattr(model, "means_") or model.n_features_in_ != 9:
-            raise ValueError("model must be a GaussianMixture fitted on [omega (3), phi (6)] (9 columns)")
-        self.model = model
-        self.metadata = dict(metadata or {})
-
-    def conditional(self, wrench: np.ndarray):
-        """pi(omega | phi) at one wrench (6,): a GMRConditional with N = 1."""
-        return self.model.condition(self.WRENCH, _check_vector(wrench, 6, "wrench")[None, :])
-
-    def expected(self, wrench: np.ndarray) -> np.ndarray:
-        """E[omega | phi], (3,) rad/s."""
-        return self.conditional(wrench).expectation()[0]
-
-    def sample(self, wrench: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """omega ~ pi(omega | phi), (3,) rad/s (the chapter samples the conditional)."""
-        if not isinstance(rng, np.random.Generator):
-            raise ValueError(f"rng must be a np.random.Generator, got {type(rng).__name__}")
-        result = self.conditional(wrench)
-        weights = result.weights[0]
-        k = int(rng.choice(weights.size, p=weights / weights.sum()))
-        return rng.multivariate_normal(result.means[0, k], result.covariances[k])
-
-    def save(self, path: str | os.PathLike) -> None:
-        """Write the policy to ``path`` (.npz + JSON, no pickle)."""
-        self.model.save(path, metadata={"policy": WRENCH_POLICY_TAG, "info": self.metadata})
-
-    @classmethod
-    def load(cls, path: str | os.PathLike) -> "WrenchPolicy":
-        """Read a policy written by :meth:`save`."""
-        model = GaussianMixture.load(path)
-        if model.metadata_.get("policy") != WRENCH_POLICY_TAG:
-            raise ValueError(f"{path} holds a mixture but not a WrenchPolicy")
-        return cls(model, metadata=model.metadata_.get("info", {}))
 
 
 class SearchAgent:

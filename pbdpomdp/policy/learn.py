@@ -43,7 +43,8 @@ from typing import Any
 import numpy as np
 
 import pbdpomdp
-from pbdpomdp.policy.control import GMMPolicy, WrenchPolicy
+from pbdpomdp.policy.control import GMMPolicy
+from pbdpomdp.policy.wrench import WrenchPolicy
 from pbdpomdp.policy.critic import CriticConfig, FittedPolicyEvaluation, Transitions, td_weights
 from pbdpomdp.policy.gmm import GaussianMixture, select_n_components
 

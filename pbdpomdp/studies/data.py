@@ -22,7 +22,7 @@ from pbdpomdp.policy.learn import learn_policy
 from pbdpomdp.studies import exp1
 from pbdpomdp.studies.common.results import SearchResults, SearchStudyConfig
 from pbdpomdp.studies.common.runner import Runner, Task
-from pbdpomdp.studies.common.search import (successes, local_jobs, RolloutSettings, baseline_policies, distances,
+from pbdpomdp.studies.common.search import (successes, local_jobs, baseline_policies, distances,
                                      run_conditions, search_grid, search_rollout, study_learn_config,
                                      teacher_demonstrations)
 from pbdpomdp.studies.common.stats import ALPHA, Finding, directional_finding

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pbdpomdp.estimation import ACTIVE_THRESHOLD, TWO_SIGMA_MASS, Grid, PointMassFilter
-from pbdpomdp.estimation.scripted import Move, run_script, standard_script
+from pbdpomdp.estimation.scripted import run_script, standard_script
 from pbdpomdp.world import Box, ContactFeature, World
 
 PRIOR = Box([0.40, -0.40, 0.05], [0.50, 0.40, 0.20])

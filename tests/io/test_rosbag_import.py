@@ -10,7 +10,6 @@ samples; the dead-reckoned path within 5 mm of the truth at the end.
 """
 from __future__ import annotations
 
-import json
 import logging
 from pathlib import Path
 

@@ -7,7 +7,8 @@ import pytest
 
 from pbdpomdp.cli import main
 from pbdpomdp.io.dataset import Demonstration, DemoSet
-from pbdpomdp.policy.control import GMMPolicy, WrenchPolicy
+from pbdpomdp.policy.control import GMMPolicy
+from pbdpomdp.policy.wrench import WrenchPolicy
 from pbdpomdp.policy.critic import CriticConfig
 from pbdpomdp.policy.learn import LearnConfig, learn_policies, learn_policy, learn_wrench_policy, policy_data
 

@@ -6,7 +6,7 @@ import pytest
 from scipy import stats
 
 from pbdpomdp.protocol import run_protocol
-from pbdpomdp.io.dataset import Demonstration, DemoSet
+from pbdpomdp.io.dataset import Demonstration
 from pbdpomdp.studies import teachers as S
 
 

@@ -31,7 +31,7 @@ class OrientationHold:
     gain : float
         k_R, 1/s.
     wrench_policy : object with ``sample(wrench, rng) -> (3,)`` or None
-        π_θ2 (:class:`~pbdpomdp.policy.control.WrenchPolicy`); None: the orientation is held throughout.
+        π_θ2 (:class:`~pbdpomdp.policy.wrench.WrenchPolicy`); None: the orientation is held throughout.
     rng : np.random.Generator
         Draws π_θ2's samples.
     dt : float

@@ -29,7 +29,7 @@ def wrench_demonstrations(records: list[dict]):
 
 
 def learn_pi_theta2(records: list[dict], settings: ConnectionSettings, seed: int):
-    """π_θ2 (:class:`~pbdpomdp.policy.control.WrenchPolicy`) from the teachers' socket-A contact samples,
+    """π_θ2 (:class:`~pbdpomdp.policy.wrench.WrenchPolicy`) from the teachers' socket-A contact samples,
     or None when there are too few samples (logged)."""
     from pbdpomdp.policy.learn import LearnConfig, learn_wrench_policy
 
