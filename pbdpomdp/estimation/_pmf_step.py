@@ -28,7 +28,8 @@ anchoring).
 
 ``params`` (N_PARAMS,) float64: RES (m), NOISE_BATCH (cells²), MEASUREMENT_LENGTH (m), EXPLAIN_LEVEL,
 RECOVER_THRESHOLD, ACTIVE_THRESHOLD, MAP_RTOL, EXACT (1: exact grid entropy), LOG_CELL_VOLUME,
-LOG_MISS5 (log of the evidence floor of a recovered reading).
+LOG_MISS5 (log of the evidence floor of a recovered reading), ENTROPY_EXTRA (m² per axis added to the
+covariance for the Gaussian entropy only: :class:`~pbdpomdp.estimation.coarse.CoarseEntropyFilter`).
 """
 from __future__ import annotations
 
@@ -48,7 +49,7 @@ WHICH, LAST_FEATURE, CACHE_VALID, CHANGED, N_FLAGS = range(5)
 C_MAP, C_MEAN, C_COV, C_COEF, C_EXACT, N_CACHE = 0, 3, 6, 15, 18, 19
 # params
 (RES, NOISE_BATCH, MEASUREMENT_LENGTH, EXPLAIN_LEVEL, RECOVER_THRESHOLD, ACTIVE_THRESHOLD, MAP_RTOL, EXACT,
- LOG_CELL_VOLUME, LOG_MISS5, N_PARAMS) = range(11)
+ LOG_CELL_VOLUME, LOG_MISS5, ENTROPY_EXTRA, N_PARAMS) = range(12)
 # update() results
 SKIPPED, APPLIED, UNEXPLAINED, NEED_TABLE = 0, 1, 2, 3
 # belief() results
@@ -302,10 +303,10 @@ def belief(state, model, params, out):
             return status
     res = params[RES]
     variance = scal[PENDING] * res * res
-    if params[EXACT] != 0.0:
+    if params[EXACT] != 0.0 and params[ENTROPY_EXTRA] == 0.0:
         h = cache[C_EXACT]
     else:
-        det = widened_determinant(cache, variance)
+        det = widened_determinant(cache, variance + params[ENTROPY_EXTRA])
         if not det > 0.0:
             return NOT_POSITIVE_DEFINITE
         h = 0.5 * (LOG_2PIE_3 + math.log(det))
@@ -487,10 +488,11 @@ def belief_numpy(state, model, params, out):
         cache[C_EXACT] = (-plogp / total + np.log(total) + params[LOG_CELL_VOLUME]) if exact else 0.0
         flags[CACHE_VALID] = 1
     variance = scal[PENDING] * res**2
-    if params[EXACT] != 0.0:
+    if params[EXACT] != 0.0 and params[ENTROPY_EXTRA] == 0.0:
         h = cache[C_EXACT]
     else:
-        sign, logdet = np.linalg.slogdet(cache[C_COV:C_COV + 9].reshape(3, 3) + variance * np.eye(3))
+        widened = variance + params[ENTROPY_EXTRA]
+        sign, logdet = np.linalg.slogdet(cache[C_COV:C_COV + 9].reshape(3, 3) + widened * np.eye(3))
         if sign <= 0:
             return NOT_POSITIVE_DEFINITE
         h = 0.5 * (LOG_2PIE_3 + logdet)

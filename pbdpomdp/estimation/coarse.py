@@ -13,7 +13,9 @@ from typing import Any
 
 import numpy as np
 
+from pbdpomdp.estimation import _pmf_step as S
 from pbdpomdp.estimation.base import Belief
+from pbdpomdp.kernel_rule import overrides
 
 __all__ = ["CoarseEntropyFilter"]
 
@@ -27,7 +29,7 @@ class CoarseEntropyFilter:
     are the wrapped filter's; reset, predict and update are passed through (Filter protocol). Only
     the wrapped filter's public methods and attributes are used; its other public attributes
     (``pdf``, ``grid``, ``recoveries_``, ``density_at`` ...) read through this wrapper, but for its
-    step kernel (:meth:`kernel` is None).
+    step kernel (:meth:`kernel`: the wrapped PMF's, the entropy widened).
 
     Parameters
     ----------
@@ -49,11 +51,18 @@ class CoarseEntropyFilter:
             raise AttributeError(name)
         return getattr(self.filter, name)
 
-    def kernel(self) -> None:
-        """None: no compiled step kernel stands for this filter (:mod:`pbdpomdp.kernel_rule`), so the
-        agent calls the methods here. The wrapped filter's kernel, were it forwarded, would report the
-        wrapped filter's own entropy."""
-        return None
+    def kernel(self) -> tuple | None:
+        """The wrapped point-mass filter's step kernels with the entropy widened by ``extra_variance``
+        (their ENTROPY_EXTRA), or None when the wrapped filter has none or this class is redefined
+        (:mod:`pbdpomdp.kernel_rule`: the agent then calls the methods here)."""
+        inner = getattr(self.filter, "kernel", None)
+        found = inner() if callable(inner) else None
+        if found is None or overrides(self, CoarseEntropyFilter, "reset", "predict", "update", "belief", "entropy_of"):
+            return None
+        (state, model, params), noise = found
+        params = params.copy()
+        params[S.ENTROPY_EXTRA] = self.extra_variance
+        return (state, model, params), noise
 
     def reset(self, prior: Any, rng: np.random.Generator) -> None:
         self.filter.reset(prior, rng)

@@ -203,7 +203,7 @@ class PointMassFilter:
         state, model, params = self._state(), self._model(), self.kernel_params()
         status = S.update(state, model, params, feature)
         if status == S.NEED_TABLE:
-            self._fill_table(feature)
+            self.fill_table(feature)
             status = S.update(state, model, params, feature)
         if status == S.UNEXPLAINED:
             self.recover(feature)
@@ -253,7 +253,7 @@ class PointMassFilter:
                 return out
             feature = int(features[cursor[0]])
             if status == S.NEED_TABLE:
-                self._fill_table(feature)
+                self.fill_table(feature)
             elif status == S.UNEXPLAINED:
                 self.recover(feature)
                 cursor[1] = S.REPLAY_BELIEF
@@ -269,7 +269,7 @@ class PointMassFilter:
         methods)."""
         noise = self.kernel_noise_per_metre()
         if (noise is None or self._pdfs is None
-                or overrides(self, PointMassFilter, "predict", "update", "belief", "recover", "_fill_table")):
+                or overrides(self, PointMassFilter, "predict", "update", "belief", "recover", "fill_table")):
             return None
         return (self._state(), self._model(), self.kernel_params()), noise
 
@@ -302,9 +302,14 @@ class PointMassFilter:
         lower, upper = self.world._corners("solids")
         return (cells.free, cells.blocked, cells.n_blocked, tables, have, self.grid.lower, lower, upper, _TIPS)
 
-    def _fill_table(self, feature: int) -> None:
-        """Compute (or take from the likelihood's cache) the cell likelihood of ``feature``."""
+    def fill_table(self, feature: int) -> None:
+        """Compute (or take from the likelihood's cache) the cell likelihood of ``feature`` for the step
+        kernels (what they return NEED_TABLE for)."""
         self.cells_.fill_feature_table(feature)
+
+    def cache_snapshot(self) -> np.ndarray:
+        """A copy of the kernels' cached belief at zero offset (what :meth:`belief_of` reads)."""
+        return self._cache.copy()
 
     # -- state, by name -----------------------------------------------------------------------
     @property
@@ -375,7 +380,7 @@ class PointMassFilter:
         restart from the cells that explain it, else ignore the reading; then normalise and anchor.
         Each recovery is counted and logged (the blur uses scipy.ndimage: Python, rarely run)."""
         self.recoveries_ += 1
-        self._fill_table(feature)
+        self.fill_table(feature)
         likelihood = self.cells_.feature_tables()[0][feature]
         explain_level = self.likelihood.miss * (1 + 1e-9)
         pdf, bbox = self._pdf, self.bbox_

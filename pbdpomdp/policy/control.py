@@ -612,7 +612,7 @@ class SearchAgent:
             if status == AS.DONE:
                 break
             phase = self.resume(status, feature)
-        self._belief_snapshot = (self.filter, self._belief_out.copy(), self.filter._cache.copy())
+        self._belief_snapshot = (self.filter, self._belief_out.copy(), self.filter.cache_snapshot())
         self._belief = None
         self.socket_belief_ = self._b.copy()
         self.direction_ = self._direction.copy()
@@ -622,7 +622,7 @@ class SearchAgent:
         """Do in Python what the step kernel returned ``status`` for; the phase to resume it at (also the
         hook of the studies' fused rollout). ValueError for an ERROR."""
         if status == AS.NEED_TABLE:
-            self.filter._fill_table(feature)
+            self.filter.fill_table(feature)
             return AS.PHASE_UPDATE
         if status == AS.RECOVER:
             self.filter.recover(feature)

@@ -62,14 +62,18 @@ def test_only_public_methods_and_attributes_of_the_wrapped_filter_are_used():
         with pytest.raises(AttributeError):
             getattr(wrapped, name)  # the wrapped filter's private state is not forwarded
     assert wrapped.grid is wrapped.filter.grid
-    # no step kernel: the wrapped filter's would report its own entropy (the agent calls the methods)
+    # its step kernel is the wrapped filter's with the entropy widened (ENTROPY_EXTRA)
     wrapped.reset(Box([0.004, -0.05, -0.05], [0.012, 0.05, 0.05]), np.random.default_rng(0))
-    assert wrapped.kernel() is None
+    from pbdpomdp.estimation import _pmf_step as S
+
+    (_, _, params), _ = wrapped.kernel()
+    assert params[S.ENTROPY_EXTRA] == wrapped.extra_variance > 0
+    assert wrapped.filter.kernel()[0][2][S.ENTROPY_EXTRA] == 0.0
 
 
 def test_an_agent_sees_the_coarse_entropy():
-    """SearchAgent drives the wrapper through its methods: the belief it hands the policy has the widened
-    entropy, the same floats as the wrapper's own belief()."""
+    """SearchAgent runs the wrapper's kernel: the belief it hands the policy has the widened entropy of the
+    wrapper's own belief() (det(Σ + v I) from the characteristic polynomial there: to round-off)."""
     from pbdpomdp.policy.baselines import GreedyPolicy
     from pbdpomdp.policy.control import SearchAgent
 
@@ -83,8 +87,8 @@ def test_an_agent_sees_the_coarse_entropy():
                        "time": 0.01 * t}
         agent.act(observation)
         expected = wrapped.belief()
-        assert agent.socket_belief_[3] == expected.entropy
-        np.testing.assert_array_equal(agent.belief_.as_vector(), expected.as_vector())
+        assert agent.socket_belief_[3] == pytest.approx(expected.entropy, rel=1e-12)
+        np.testing.assert_allclose(agent.belief_.as_vector(), expected.as_vector(), rtol=1e-12)
     assert expected.entropy > wrapped.filter.belief().entropy
 
 

@@ -15,7 +15,7 @@ def fresh(threshold=ACTIVE_THRESHOLD, entropy="gaussian"):
     filt = PointMassFilter(World(socket="A"), Grid.standard(0.02), active_threshold=threshold, entropy=entropy)
     filt.reset(PRIOR)
     for feature in range(32):
-        filt._fill_table(feature)
+        filt.fill_table(feature)
     return filt
 
 

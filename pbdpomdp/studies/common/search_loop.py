@@ -179,7 +179,7 @@ class _Rollout:
         env._steps, env._row, env._needs_reset = int(ist[I_ENV_STEPS]), int(ist[I_ROW]), True
         agent.steps_ += int(ist[I_STEPS])
         agent._last_time = float(self.fs[F_LAST_TIME])
-        agent._belief_snapshot = (agent.filter, agent._belief_out.copy(), agent.filter._cache.copy())
+        agent._belief_snapshot = (agent.filter, agent._belief_out.copy(), agent.filter.cache_snapshot())
         agent._belief = None
         agent.socket_belief_ = agent._b.copy()
         agent.direction_ = agent._direction.copy()
