@@ -1,7 +1,8 @@
 """Benchmark: wall time per search step of ``search_rollout`` (the studies' configuration), per policy.
 
 Runs Experiment 1's three conditions with fixed seeds for GMM (a K = 40 mixture pointing at the socket,
-built from fixed parameters), Greedy, Spiral and noisy Greedy, and prints the wall time per step (us),
+built from fixed parameters), Greedy, Spiral, noisy Greedy and any saved GMM policies (``--policy``,
+e.g. the studies' learned GMM and Q-EM), and prints the wall time per step (us),
 the best of ``--repeat`` runs of the same rollouts (they are identical, so the best is the least
 disturbed by the machine's load). Only the public API of the studies is used, so the same file runs
 in another checkout: ``--peer DIR`` runs it there in a subprocess too (``cd DIR && python THIS``),
@@ -35,8 +36,14 @@ def _gmm(k: int = 40, seed: int = 4):
     return GMMPolicy(GaussianMixture.from_parameters(np.full(k, 1.0 / k), means, cov))
 
 
-def measure(repeat: int, max_steps: int) -> dict:
-    """{policy: [us per step, steps]} for this checkout."""
+def _saved(path: str):
+    from pbdpomdp.policy.control import GMMPolicy
+
+    return GMMPolicy.load(path)
+
+
+def measure(repeat: int, max_steps: int, policies: list[str]) -> dict:
+    """{policy: [us per step, steps]} for this checkout (``policies``: saved GMM policies to add)."""
     try:
         from pbdpomdp.policy.registry import make as make_policy
     except ImportError:  # an older checkout (the peer)
@@ -49,7 +56,8 @@ def measure(repeat: int, max_steps: int) -> dict:
 
     settings = RolloutSettings(max_steps=max_steps)
     makers = {"GMM": _gmm, "Greedy": lambda: make_policy("greedy"), "Spiral": lambda: make_policy("spiral"),
-              "noisy Greedy": lambda: make_policy("noisy-greedy")}
+              "noisy Greedy": lambda: make_policy("noisy-greedy"),
+              **{f"saved {i}": (lambda path=path: _saved(path)) for i, path in enumerate(policies)}}
     figures = {}
     for name, make in makers.items():
         best, steps = np.inf, 0
@@ -73,13 +81,14 @@ def main() -> None:
     parser.add_argument("--peer", help="another checkout to measure side by side")
     parser.add_argument("--rounds", type=int, default=1)
     parser.add_argument("--json", action="store_true", help="print one JSON line (used for the peer)")
+    parser.add_argument("--policy", action="append", default=[], help="a saved GMMPolicy (.npz) to time too")
     args = parser.parse_args()
     if args.json:
-        print(json.dumps(measure(args.repeat, args.max_steps)))
+        print(json.dumps(measure(args.repeat, args.max_steps, args.policy)))
         return
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     command = [sys.executable, os.path.abspath(__file__), "--json", "--repeat", str(args.repeat),
-               "--max-steps", str(args.max_steps)]
+               "--max-steps", str(args.max_steps), *(f"--policy={os.path.abspath(p)}" for p in args.policy)]
     sides = {"this": here, **({"peer": os.path.abspath(args.peer)} if args.peer else {})}
     best: dict = {side: {} for side in sides}
     for _ in range(args.rounds):

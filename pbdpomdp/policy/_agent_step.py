@@ -13,9 +13,9 @@ compiled loop, so the two agree by construction. The step is:
 
 It returns to Python for what needs Python, then is called again from the returned phase:
 NEED_TABLE (a feature's first likelihood table: resume at PHASE_UPDATE), RECOVER (the filter's
-recovery, scipy: resume at PHASE_BELIEF), DIRECTION (the GMM policy draws a new mode with its generator:
-``detail[0]`` holds the GMM kernel's status; resume at PHASE_COMMAND with the direction written), ERROR
-(``detail[0]`` is one of the ``BAD_*`` codes: the Python code raises ValueError).
+recovery, scipy: resume at PHASE_BELIEF), ERROR (``detail[0]`` is one of the ``BAD_*`` codes: the Python
+code raises ValueError). A policy's random draws come in ``normal``: one standard normal triple of its
+generator per step (the noisy Greedy's perturbation, the GMM's new mode).
 
 Arguments: ``filt`` = (state, model, params) of :mod:`~pbdpomdp.estimation._pmf_step` and the motion
 noise q (m²/m); ``velocity`` (3,) m/s, ``dt`` s (negative: no prediction), ``feature``, ``wrench`` (6,)
@@ -36,7 +36,7 @@ from pbdpomdp.policy import _baseline_kernels as BK
 from pbdpomdp.policy import _control_kernels as CK
 from pbdpomdp.policy import _kernels as PK
 
-DONE, NEED_TABLE, RECOVER, DIRECTION, ERROR = 0, 1, 2, 3, 4
+DONE, NEED_TABLE, RECOVER, ERROR = 0, 1, 2, 4
 PHASE_START, PHASE_UPDATE, PHASE_BELIEF, PHASE_COMMAND = 0, 1, 2, 3
 BAD_DIRECTION, NO_MASS, NOT_POSITIVE_DEFINITE = 1, 2, 3
 MESSAGES = {
@@ -48,16 +48,12 @@ MESSAGES = {
 
 @njit(cache=True)
 def policy_direction(kind, b, current, pparams, pstate, perturbation, normal, gmm, out, detail):
-    """The policy's direction for ``b`` into ``out``: DONE, DIRECTION (GMM: Python continues) or ERROR."""
+    """The policy's direction for ``b`` into ``out``: DONE or ERROR."""
     if kind == BK.KIND_GMM:
         mean_in, prec_chol_in, log_const, mean_out, gain, weights, means, alpha = gmm
-        status = PK.gmr_direction(b, current, pparams[0], mean_in, prec_chol_in, log_const, mean_out, gain,
-                                  weights, means, alpha, out)
-        if status != PK.DIRECTION_DONE:
-            detail[0] = status
-            return DIRECTION
-        return DONE
-    if kind == BK.KIND_GREEDY:
+        ok = PK.gmm_step(b, current, pparams[0], mean_in, prec_chol_in, log_const, mean_out, gain, weights, means,
+                         alpha, normal, pstate, out)
+    elif kind == BK.KIND_GREEDY:
         ok = BK.greedy_direction(b, out)
     elif kind == BK.KIND_SPIRAL:
         ok = BK.spiral_direction(b, pparams, pstate, out)

@@ -33,6 +33,8 @@ Kernels are pure functions over contiguous float64 arrays; no objects, no RNG.
 """
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
@@ -493,3 +495,104 @@ def gmr_direction_numpy(b, current, threshold, mean_in, prec_chol_in, log_const,
     if norm == 0.0:
         return DIRECTION_NEW_MODE
     return favoured_direction_numpy(weights, means, current / norm, threshold, alpha, out)
+
+
+@numba.njit(cache=True, nogil=True)
+def _unit_into(vector, fallback, out):
+    """``out = vector / ||vector||``, or ``fallback`` when the norm is ~0 (as :func:`pbdpomdp.policy.base.unit`)."""
+    norm = 0.0
+    for o in range(vector.size):
+        norm += vector[o] * vector[o]
+    norm = np.sqrt(norm)
+    for o in range(vector.size):
+        out[o] = vector[o] / norm if norm > 1e-12 else fallback[o]
+
+
+@numba.njit(cache=True, nogil=True)
+def gmm_step(b, current, threshold, mean_in, prec_chol_in, log_const, mean_out, gain, weights, means, alpha,
+             normal, switches, out):
+    """The GMM policy's whole direction (Eq. 4.5.1-4.5.3) into ``out``: :func:`gmr_direction`, and when the
+    followed mode vanished (or there is none yet) a new mode k drawn from the conditional weights with
+    the uniform Φ(``normal[0]``) (a standard normal of the policy's generator), ``switches[0]`` counted,
+    then Eq. 4.5.3 around it; the fallbacks of a support that is not positive (the followed direction)
+    or an expectation that cancels out (the most aligned mode). Returns False when a new mode is needed
+    but ``normal`` is not finite (the policy has no generator)."""
+    status = gmr_direction(b, current, threshold, mean_in, prec_chol_in, log_const, mean_out, gain, weights,
+                           means, alpha, out)
+    if status == DIRECTION_DONE:
+        return True
+    n_components, n_out = means.shape
+    norm = 0.0
+    for o in range(n_out):
+        norm += current[o] * current[o]
+    norm = np.sqrt(norm)
+    followed = np.empty(n_out)
+    for o in range(n_out):
+        followed[o] = current[o] / norm if norm != 0.0 else (-1.0 if o == 0 else 0.0)
+    if status == DIRECTION_NEW_MODE:
+        if not math.isfinite(normal[0]):
+            return False  # no generator to draw the new mode with
+        total = 0.0
+        for k in range(n_components):
+            total += weights[k]
+        u = 0.5 * math.erfc(-normal[0] / math.sqrt(2.0))  # Φ(z): a uniform from the standard normal
+        target = u * total
+        acc = 0.0
+        chosen = n_components - 1
+        for k in range(n_components):
+            acc += weights[k]
+            if acc > target:
+                chosen = k
+                break
+        _unit_into(means[chosen], followed.copy(), followed)
+        switches[0] += 1
+        status = favoured_direction(weights, means, followed, -np.inf, alpha, out)
+        if status == DIRECTION_DONE:
+            return True
+    if status == DIRECTION_NO_SUPPORT:
+        fallback = followed.copy()
+    else:  # the expectation cancelled out: the most aligned mode
+        best = 0
+        for k in range(n_components):
+            if alpha[k] > alpha[best]:
+                best = k
+        fallback = np.empty(n_out)
+        _unit_into(means[best], followed, fallback)
+    norm = 0.0
+    for o in range(n_out):
+        norm += fallback[o] * fallback[o]
+    norm = np.sqrt(norm)
+    for o in range(n_out):
+        out[o] = fallback[o] / norm
+    return True
+
+
+def gmm_step_numpy(b, current, threshold, mean_in, prec_chol_in, log_const, mean_out, gain, weights, means, alpha,
+                   normal, switches, out):
+    """NumPy twin of :func:`gmm_step`."""
+    from scipy.special import ndtr
+
+    status = gmr_direction_numpy(b, current, threshold, mean_in, prec_chol_in, log_const, mean_out, gain, weights,
+                                 means, alpha, out)
+    if status == DIRECTION_DONE:
+        return True
+    norm = float(np.linalg.norm(current))
+    followed = current / norm if norm != 0.0 else np.array([-1.0, 0.0, 0.0])
+
+    def unit_or(v, fallback):
+        n = float(np.linalg.norm(v))
+        return v / n if n > 1e-12 else np.array(fallback, dtype=float)
+
+    if status == DIRECTION_NEW_MODE:
+        if not np.isfinite(normal[0]):
+            return False
+        cdf = np.cumsum(weights)
+        chosen = min(int(np.searchsorted(cdf, float(ndtr(normal[0])) * cdf[-1], side="right")), len(weights) - 1)
+        followed = unit_or(means[chosen], followed)
+        switches[0] += 1
+        status = favoured_direction_numpy(weights, means, followed, -np.inf, alpha, out)
+        if status == DIRECTION_DONE:
+            return True
+    fallback = followed if status == DIRECTION_NO_SUPPORT else unit_or(means[int(np.argmax(alpha))], followed)
+    out[:] = fallback / np.linalg.norm(fallback)
+    return True

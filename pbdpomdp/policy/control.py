@@ -78,6 +78,7 @@ __all__ = [
 
 
 _ZERO3 = np.zeros(3)
+_NAN3 = np.full(3, np.nan)
 _NO_INTS = np.zeros(0, dtype=np.int64)
 #: The conditioning arrays of the step kernel for a policy that is not a GMM (empty, of the GMM's types).
 _NO_GMM = (np.zeros((0, 4)), np.zeros((0, 4, 4)), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3, 4)), np.zeros(0),
@@ -360,11 +361,11 @@ class GMMPolicy(BasePolicy):
         # condition() returns the outputs in increasing column order; reorder to (x, y, z).
         outputs = sorted(velocity_indices)
         self._order = [outputs.index(i) for i in velocity_indices]
-        self.mode_switches_ = 0
+        self._switches = np.zeros(1, dtype=np.int64)  # the kernel's count of new modes (mode_switches_)
         self._kernel: _GMRKernelState | None = None
 
     def _reset(self, rng: np.random.Generator | None) -> None:
-        self.mode_switches_ = 0
+        self._switches[0] = 0
 
     def conditional(self, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Weights (K,) and means (K, 3) of pi(xdot | b), Eq. 4.5.1."""
@@ -386,44 +387,30 @@ class GMMPolicy(BasePolicy):
         return self._direction(b, np.array(current, dtype=np.float64))
 
     def _direction(self, b: np.ndarray, current: np.ndarray | None) -> np.ndarray:
-        """conditional(), alignment_weights() and favoured_expectation() in one kernel call; a mode
-        switch (and the rare fallbacks) continue in Python with the generator."""
+        """Eq. 4.5.1-4.5.3 in one kernel call (:func:`pbdpomdp.policy._kernels.gmm_step`); a new mode is
+        drawn with one standard normal triple of the policy's generator, drawn every call (as the agent's
+        step kernel draws one a step)."""
         current = np.zeros(3) if current is None else current
         state = self._kernel_state()
+        rng = getattr(self, "_rng", None)
+        normal = rng.standard_normal(3) if rng is not None else _NAN3
         out = np.empty(3)
-        status = _kernels.gmr_direction(b, current, self.mode_threshold, *state.parameters, state.weights, state.means,
-                                        state.alpha, out)
-        if status == _kernels.DIRECTION_DONE:
-            return out
-        return self._direction_after(status, current, state, out)
+        if not _kernels.gmm_step(b, current, self.mode_threshold, *state.parameters, state.weights, state.means,
+                                 state.alpha, normal, self._switches, out):
+            self._require_rng()  # a new mode was needed: raises the message naming reset(rng)
+        return out
+
+    @property
+    def mode_switches_(self) -> int:
+        """New modes drawn since the last reset."""
+        return int(self._switches[0])
 
     def kernel(self) -> PolicyKernel | None:
-        if overrides(self, GMMPolicy, "direction", "_direction", "_direction_after"):
+        if overrides(self, GMMPolicy, "direction", "_direction"):
             return None
         state = self._kernel_state()
-        return PolicyKernel(BK.KIND_GMM, np.array([self.mode_threshold]), _NO_INTS, np.zeros(3),
+        return PolicyKernel(BK.KIND_GMM, np.array([self.mode_threshold]), self._switches, np.zeros(3), normals=True,
                             gmm=(*state.parameters, state.weights, state.means, state.alpha))
-
-    def _direction_after(self, status: int, current: np.ndarray, state: "_GMRKernelState", out: np.ndarray) -> np.ndarray:
-        """The rest of :meth:`_direction` when ``gmr_direction`` returned ``status`` (not done)
-        for ``current`` (3,), with the conditional in ``state``'s buffers and ``out`` (3,) its output
-        buffer: a new mode drawn with the generator, or a fallback. Also the hook of the studies' fused
-        rollout loop, which runs the kernel itself (through :mod:`pbdpomdp.policy._agent_step`)."""
-        weights, means, alpha = state.weights, state.means, state.alpha
-        norm = math.sqrt(current.dot(current))
-        followed = current / norm if norm != 0.0 else None
-        if status == _kernels.DIRECTION_NEW_MODE:
-            k = int(self._require_rng().choice(weights.size, p=weights / weights.sum()))
-            followed = unit(means[k], fallback=followed if followed is not None else np.array([-1.0, 0.0, 0.0]))
-            self.mode_switches_ += 1
-            status = _kernels.favoured_direction(weights, means, followed, -np.inf, alpha, out)
-            if status == _kernels.DIRECTION_DONE:
-                return out
-        if status == _kernels.DIRECTION_NO_SUPPORT:
-            fallback = np.array(followed, dtype=np.float64)
-        else:  # the expectation cancelled out: the most aligned mode
-            fallback = unit(means[int(np.argmax(alpha))], fallback=followed)
-        return fallback / math.sqrt(fallback.dot(fallback))
 
     # ------------------------------------------------------------------ persistence
     def save(self, path: str | os.PathLike) -> None:
@@ -627,11 +614,6 @@ class SearchAgent:
         if status == AS.RECOVER:
             self.filter.recover(feature)
             return AS.PHASE_BELIEF
-        if status == AS.DIRECTION:
-            policy = self.policy
-            self._direction[:] = policy._direction_after(int(self._detail[0]), self._current, policy._kernel_state(),
-                                                         self._direction)
-            return AS.PHASE_COMMAND
         raise ValueError(AS.MESSAGES[int(self._detail[0])])
 
     def _act_python(self, velocity: np.ndarray, wrench: np.ndarray, feature: int, dt: float | None) -> np.ndarray:
