@@ -29,24 +29,28 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run_study(name: str, *, quick: bool = False, runs: float | None = None, workers: int = 1,
               scheduler: str | None = None, out: Path | None = None, progress: bool = True):
-    """Run study ``name`` and save its results into ``out``; returns (results, files written)."""
+    """Run study ``name`` and save its results into ``out``; returns (results, files written).
+
+    ``out`` is locked for the whole run: a second run into it is refused at once (FolderInUse)."""
     from pbdpomdp.studies.common.runner import Runner
+    from pbdpomdp.studies.common.store_lock import hold_folder
 
     study = registry.get(name)
     config = study.config(quick, runs)
     out = Path(out) if out is not None else Path(f"pbdpomdp-study-{name}")
-    bar = _progress_bar(name) if progress else None
-    runner = Runner(workers=workers, scheduler=scheduler, store=out / "rollouts", progress=bar)
-    if "runner" in inspect.signature(study.run).parameters:
-        results = study.run(config, runner=runner)
-    else:
-        results = study.run(config)
-    if bar is not None:
-        bar.close()
-    local = workers if scheduler is None else 1  # figures are drawn here, not on a cluster
-    if "n_jobs" in inspect.signature(results.save).parameters:
-        return results, results.save(out, n_jobs=local)
-    return results, results.save(out)
+    with hold_folder(out), Runner(workers=workers, scheduler=scheduler, store=out / "rollouts") as runner:
+        bar = _progress_bar(name) if progress else None
+        runner.progress = bar
+        if "runner" in inspect.signature(study.run).parameters:
+            results = study.run(config, runner=runner)
+        else:
+            results = study.run(config)
+        if bar is not None:
+            bar.close()
+        local = workers if scheduler is None else 1  # figures are drawn here, not on a cluster
+        if "n_jobs" in inspect.signature(results.save).parameters:
+            return results, results.save(out, n_jobs=local)
+        return results, results.save(out)
 
 
 def _progress_bar(name: str):

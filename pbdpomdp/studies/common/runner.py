@@ -7,8 +7,14 @@ and resumably.
 * Each finished task is written atomically (a temporary file, then ``os.replace``) into the store
   folder as ``<key>.json`` as soon as it arrives; a rerun with the same store loads those and runs
   only the rest, so an interrupted study resumes where it stopped and loses nothing finished.
+* Each such file carries a SHA-256 checksum of its key, its result and the store's set-up (manifest
+  and seed). On resume a file that is unreadable, truncated, not a rollout record, without a
+  checksum (written before checksums), of another task or set-up, or edited (checksum mismatch) is
+  never used: one warning names it and why, it is recomputed, and :attr:`Runner.summary` counts it.
 * A store remembers the package version and the study config in ``manifest.json``; reusing it for
   another version or config is refused (results of two set-ups are never mixed).
+* A store is locked (:mod:`.store_lock`) while a runner uses it: a second process is refused at once
+  with :class:`~.store_lock.FolderInUse`; a lock left by a killed run is taken over with a note.
 """
 from __future__ import annotations
 
@@ -24,8 +30,9 @@ from typing import Any
 import numpy as np
 
 from pbdpomdp import __version__
+from pbdpomdp.studies.common.store_lock import FolderInUse, FolderLock
 
-__all__ = ["Task", "Runner", "seed_sequence", "key_name", "StoreMismatch"]
+__all__ = ["Task", "Runner", "RunSummary", "seed_sequence", "key_name", "StoreMismatch", "FolderInUse"]
 
 log = logging.getLogger(__name__)
 
@@ -34,6 +41,31 @@ MANIFEST = "manifest.json"
 
 class StoreMismatch(ValueError):
     """A results folder made by another package version or another config."""
+
+
+@dataclass
+class RunSummary:
+    """What one :meth:`Runner.run` did: ``loaded`` results read back from the store, ``computed``
+    tasks run, and ``rejected`` {file: reason} store files not trusted (and so recomputed)."""
+
+    total: int = 0
+    loaded: int = 0
+    computed: int = 0
+    rejected: dict[str, str] = field(default_factory=dict)
+
+    def __str__(self) -> str:
+        text = f"{self.total} tasks: {self.loaded} loaded from the store, {self.computed} computed"
+        if self.rejected:
+            text += f", of which {len(self.rejected)} replaced an untrusted rollout file"
+        return text
+
+
+def _checksum(store: str, key: list, result: Any) -> str:
+    """SHA-256 (hex) of a rollout record: its store set-up, key and result as JSON text.
+
+    ``json.dumps`` gives the same text for a value and for what ``json.loads`` reads back of it (key
+    order and float digits are kept), so the writer and a later reader hash the same bytes."""
+    return hashlib.sha256(json.dumps({"store": store, "key": key, "result": result}).encode()).hexdigest()
 
 
 @dataclass(frozen=True)
@@ -94,13 +126,42 @@ class Runner:
         self.scheduler = scheduler
         self.store = None if store is None else Path(store)
         self.progress = progress
+        self.summary = RunSummary()  # of the last run()
+        self._setup = ""  # digest of the manifest, once open_store() has read or written it
+        self._lock: FolderLock | None = None  # released with it when the runner is deleted
+
+    # -- lock ---------------------------------------------------------------------------------
+    def lock(self) -> None:
+        """Hold the store folder (created if missing) until :meth:`close`, the runner's deletion or the
+        process's exit; a no-op without a store or when held. :meth:`open_store` and :meth:`run` call it.
+
+        Raises
+        ------
+        FolderInUse
+            Another live process uses the store.
+        """
+        if self.store is None or self._lock is not None:
+            return
+        self._lock = FolderLock(self.store)
+
+    def close(self) -> None:
+        """Release the store's lock (a no-op when not held)."""
+        if self._lock is not None:
+            self._lock.release()
+        self._lock = None
+
+    def __enter__(self) -> Runner:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     # -- store --------------------------------------------------------------------------------
     def open_store(self, study: str, config: dict) -> None:
         """Create or check the store's manifest for ``study`` and ``config``."""
         if self.store is None:
             return
-        self.store.mkdir(parents=True, exist_ok=True)
+        self.lock()
         config = json.loads(json.dumps(config))  # as it reads back (tuples become lists)
         manifest = {"study": study, "version": __version__, "config": config}
         path = self.store / MANIFEST
@@ -119,25 +180,45 @@ class Runner:
                     "use another --out folder")
         else:
             _write_atomic(path, manifest)
+        self._setup = hashlib.sha256(json.dumps(manifest).encode()).hexdigest()
 
-    def _load(self, key: tuple[str, ...]) -> dict | None:
+    def _identity(self, seed: int) -> str:
+        """The set-up a rollout file must have been written for: this store's manifest and ``seed``."""
+        return hashlib.sha256(f"{self._setup}\x1f{int(seed)}".encode()).hexdigest()[:32]
+
+    def _load(self, key: tuple[str, ...], identity: str) -> tuple[dict | None, str | None]:
+        """(result, None) from a trusted store file; (None, why) when the file is there but not
+        trusted; (None, None) when there is none."""
         if self.store is None:
-            return None
+            return None, None
         path = self.store / f"{key_name(key)}.json"
         if not path.exists():
-            return None
+            return None, None
         try:
-            data = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError):
-            log.warning("ignoring unreadable result %s (it will be recomputed)", path)
-            return None
+            data = json.loads(path.read_bytes())
+        except OSError as error:
+            return None, f"it cannot be read ({error.strerror or error})"
+        except ValueError:  # JSONDecodeError, UnicodeDecodeError
+            return None, "it is not valid JSON (truncated?)"
+        if not isinstance(data, dict):
+            kind = {list: "an array", str: "a string", bool: "a boolean", type(None): "null"}.get(
+                type(data), "a number")
+            return None, f"it holds {kind}, not a rollout record"
+        if "sha256" not in data:
+            return None, "it has no checksum (written by an older pbdpomdp)"
         if data.get("key") != list(key):
-            return None
-        return data["result"]
+            return None, f"it holds another task's result (key {data.get('key')!r})"
+        if data.get("store") != identity:
+            return None, "it was written for another study set-up or seed"
+        if data["sha256"] != _checksum(identity, data["key"], data.get("result")):
+            return None, "its checksum does not match its content (edited?)"
+        return data["result"], None
 
-    def _save(self, key: tuple[str, ...], result: dict) -> None:
+    def _save(self, key: tuple[str, ...], result: dict, identity: str) -> None:
         if self.store is not None:
-            _write_atomic(self.store / f"{key_name(key)}.json", {"key": list(key), "result": result})
+            record = {"key": list(key), "store": identity, "result": result,
+                      "sha256": _checksum(identity, list(key), result)}
+            _write_atomic(self.store / f"{key_name(key)}.json", record)
 
     # -- execution ----------------------------------------------------------------------------
     def run(self, tasks: Sequence[Task], seed: int) -> dict[tuple[str, ...], dict]:
@@ -145,23 +226,34 @@ class Runner:
         keys = [t.key for t in tasks]
         if len(set(keys)) != len(keys):
             raise ValueError("task keys must be unique")
+        self.lock()
+        identity = self._identity(seed)
         results: dict[tuple[str, ...], dict] = {}
         todo = []
+        summary = self.summary = RunSummary(total=len(tasks))
         for task in tasks:
-            found = self._load(task.key)
+            found, why = self._load(task.key, identity)
+            if why is not None:
+                path = self.store / f"{key_name(task.key)}.json"
+                summary.rejected[str(path)] = why
+                log.warning("not using rollout file %s: %s; recomputing it", path, why)
             if found is None:
                 todo.append(task)
             else:
                 results[task.key] = found
         done, total = len(results), len(tasks)
+        summary.loaded = done
         if self.progress:
             self.progress(done, total)
         for key, result in self._execute_all(todo, seed):
-            self._save(key, result)
+            self._save(key, result, identity)
             results[key] = result
             done += 1
+            summary.computed += 1
             if self.progress:
                 self.progress(done, total)
+        if summary.rejected:
+            log.warning("%s: %s", self.store, summary)
         return {key: results[key] for key in sorted(results)}
 
     def _execute_all(self, tasks: Sequence[Task], seed: int) -> Iterator[tuple[tuple[str, ...], dict]]:
