@@ -6,11 +6,12 @@
   ``index.json`` (ros1/ros2), or one DemoSet file ``DIR/teachers.npz`` (npz). ``--jobs`` (or
   ``--workers``) worker processes run the simulation and write the bags.
 * ``pbdpomdp import BAG_OR_DIR... --out FILE.npz [--wrench-topic T] [--pose-topic T] [--twist-topic T]
-  [--socket A|B|C] [--workers N] ...`` imports bags (files, ROS 2 bag directories, or directories of
-  bags), on ``--workers`` processes, and writes a DemoSet with beliefs recomputed by a point-mass
-  filter. A bad bag is reported with its name and the others are still imported; the exit code is 0
-  when every bag was imported, 1 when some failed (the others are written unless ``--strict``), 2
-  when none could be.
+  [--socket A|B|C] [--on-gap split|cut|error] [--workers N] ...`` imports bags (files, ROS 2 bag
+  directories, or directories of bags), on ``--workers`` processes, and writes a DemoSet with
+  beliefs recomputed by a point-mass filter. A bag whose clock jumps forward (a paused recording)
+  gives one demonstration per part, or its first part, or an error (``--on-gap``). A bad bag is
+  reported with its name and the others are still imported; the exit code is 0 when every bag was
+  imported, 1 when some failed (the others are written unless ``--strict``), 2 when none could be.
 """
 from __future__ import annotations
 
@@ -59,6 +60,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     imp.add_argument("--rotate-wrench", action="store_true", help="the wrench is in the sensor frame: rotate it by the pose")
     imp.add_argument("--differentiate", action="store_true", help="ignore twists, differentiate the poses")
     imp.add_argument("--truncate", action="store_true", help="cut a trial to its motion stream if that stops early")
+    imp.add_argument("--on-gap", choices=("split", "cut", "error"), default="split",
+                     help="at a gap in time (a paused recording, a clock jump forward > 10 periods and 0.5 s): "
+                          "split the trial there (default), keep its first part, or refuse the bag")
     imp.add_argument("--no-beliefs", action="store_true", help="do not compute beliefs")
     imp.add_argument("--active-threshold", type=float, default=None, metavar="TAU",
                      help="PMF active-region threshold (default 1e-13, ~6x faster, same beliefs; 0: whole grid)")
@@ -126,35 +130,58 @@ def run_teachers(args: argparse.Namespace) -> int:
 
 # -- import -------------------------------------------------------------------------------------
 def _load_transform(path: Path | None) -> np.ndarray | tuple | None:
+    """The ``--transform`` file's matrix (4x4) or (rotation, translation); any problem is a ValueError
+    naming the file."""
     if path is None:
         return None
+    if path.is_dir():
+        raise ValueError(f"--transform file {path} is a directory")
     if not path.is_file():
         raise FileNotFoundError(f"--transform file {path} does not exist")
     if path.suffix == ".npy":
-        return np.load(path, allow_pickle=False)
+        with open(path, "rb") as stream:
+            head = stream.read(6)
+        if head != b"\x93NUMPY":
+            found = ("it is an .npz archive" if head.startswith(b"PK") else "it is empty" if not head
+                     else f"it starts with {head!r}")
+            raise ValueError(f"--transform file {path} is not a .npy array file ({found})")
+        try:
+            return np.asarray(np.load(path, allow_pickle=False), dtype=float)
+        except (OSError, EOFError, ValueError, TypeError) as error:
+            raise ValueError(f"--transform file {path} is not a readable numeric .npy array: {error}") from None
     try:
         data = json.loads(path.read_text())
-    except ValueError as error:
+    except (ValueError, UnicodeDecodeError) as error:
         raise ValueError(f"--transform file {path} is not JSON: {error}") from None
-    if isinstance(data, dict) and "matrix" in data:
-        return np.asarray(data["matrix"], dtype=float)
-    if isinstance(data, dict) and {"rotation", "translation"} <= set(data):
-        return (np.asarray(data["rotation"], dtype=float), np.asarray(data["translation"], dtype=float))
-    if isinstance(data, list):
-        return np.asarray(data, dtype=float)
+    try:
+        if isinstance(data, dict) and "matrix" in data:
+            return np.asarray(data["matrix"], dtype=float)
+        if isinstance(data, dict) and {"rotation", "translation"} <= set(data):
+            return (np.asarray(data["rotation"], dtype=float), np.asarray(data["translation"], dtype=float))
+        if isinstance(data, list):
+            return np.asarray(data, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"--transform file {path} does not hold numbers in a 4x4 (or 3x3 and 3) layout: {error}") from None
     raise ValueError(f"--transform file {path} must hold a 4x4 list, {{'matrix': 4x4}} or {{'rotation', 'translation'}}")
 
 
 def _options(args: argparse.Namespace):
     from pbdpomdp.io.rosbag import ImportOptions
 
+    transform = _load_transform(args.transform)
+    if transform is not None:
+        try:
+            ImportOptions(transform=transform)
+        except ValueError as error:
+            raise ValueError(f"--transform file {args.transform}: {error}") from None
     fields = {
         "pose_topic": args.pose_topic,
         "twist_topic": args.twist_topic,
-        "transform": _load_transform(args.transform),
+        "transform": transform,
         "rotate_wrench": args.rotate_wrench,
         "differentiate": args.differentiate,
         "truncate": args.truncate,
+        "on_gap": args.on_gap,
     }
     if args.wrench_topic is not None:
         fields["wrench_topic"] = args.wrench_topic

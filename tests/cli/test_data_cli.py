@@ -3,8 +3,10 @@ returning small synthetic demonstrations, so these tests do not depend on the si
 from __future__ import annotations
 
 import json
+import subprocess
 import sys
 import types
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +15,7 @@ from pbdpomdp.cli import main
 from pbdpomdp.io.dataset import DemoSet
 from pbdpomdp.io.rosbag import export_bag
 from tests.io.synthetic import make_demo
+from tests.io.test_rosbag_time import gap_bag
 
 
 @pytest.fixture
@@ -127,3 +130,86 @@ def test_import_topic_flags_and_transform(tmp_path, capsys):
     assert "no twist topic '/nothing'" in capsys.readouterr().err
     assert main(["import", str(path), "--out", str(tmp_path / "x.txt")]) == 2
     assert "--out must be a .npz file" in capsys.readouterr().err
+
+
+# -- time, confinement and files that are not what they are named -------------------------------
+def test_import_splits_a_paused_recording_and_on_gap_chooses(tmp_path, capsys):
+    path, _ = gap_bag(tmp_path / "paused.bag", 60.0, twist=True)  # the twist times 60 s would be 2 m
+    out = tmp_path / "paused.npz"
+    assert main(["import", str(path), "--out", str(out), "--socket", "A"]) == 0
+    captured = capsys.readouterr()
+    assert "2 demonstrations with beliefs written" in captured.out
+    demos = DemoSet.load(out)
+    assert [d.meta["import"]["part"]["index"] for d in demos] == [0, 1]
+    assert all(d.meta["import"]["velocity_from"] == "twist" and np.diff(d.time).max() < 0.005 for d in demos)
+    assert main(["import", str(path), "--out", str(tmp_path / "cut.npz"), "--on-gap", "cut", "--no-beliefs"]) == 0
+    assert len(DemoSet.load(tmp_path / "cut.npz")) == 1
+    capsys.readouterr()
+    refused = tmp_path / "refused.npz"
+    assert main(["import", str(path), "--out", str(refused), "--on-gap", "error", "--no-beliefs"]) == 2
+    err = capsys.readouterr().err
+    assert "clock jumps forward by 60 s at t = 1.5 s on /ft_sensor/wrench" in err and not refused.exists()
+
+
+def test_import_with_beliefs_of_a_clock_jumping_by_1e6_s_takes_seconds(tmp_path):
+    path, _ = gap_bag(tmp_path / "jump.bag", 1e6, twist=True)  # a twist of 3.6 cm/s times 1e6 s: 36 km
+    out = tmp_path / "jump.npz"
+    done = subprocess.run([sys.executable, "-m", "pbdpomdp", "import", str(path), "--out", str(out), "--socket", "A"],
+                          capture_output=True, text=True, timeout=120,  # seconds, not a hang (it was > 10 min)
+                          cwd=Path(__file__).resolve().parents[2])
+    assert done.returncode == 0, done.stderr
+    assert "clock jumps forward by 1e+06 s at t = 1.5 s on /ft_sensor/wrench" in done.stderr
+    assert "2 demonstrations with beliefs written" in done.stdout
+    demos = DemoSet.load(out)
+    assert [d.meta["import"]["part"]["index"] for d in demos] == [0, 1]
+    assert all(np.all(np.isfinite(d.belief)) and np.diff(d.time).max() < 0.005 for d in demos)
+
+
+def test_import_refuses_index_entries_outside_the_folder(tmp_path, capsys):
+    folder = tmp_path / "session"
+    folder.mkdir()
+    export_bag(make_demo(30, steps=40), folder / "t0.bag")
+    export_bag(make_demo(31, steps=40), tmp_path / "secret.bag")
+    (folder / "index.json").write_text(json.dumps({"bags": [{"file": "t0.bag"}, {"file": "../secret.bag"},
+                                                            {"file": str(tmp_path / "secret.bag")}]}))
+    target = tmp_path / "set.npz"
+    assert main(["import", str(folder), "--out", str(target), "--no-beliefs"]) == 1
+    captured = capsys.readouterr()
+    lines = [line for line in captured.err.splitlines() if "refused" in line]
+    assert lines == [
+        f"pbdpomdp import: {folder / 'index.json'}: bag index entry 1 '../secret.bag' refused: a '..' component; "
+        f"the entries must name bags inside {folder}",
+        f"pbdpomdp import: {folder / 'index.json'}: bag index entry 2 {str(tmp_path / 'secret.bag')!r} refused: an "
+        f"absolute path; the entries must name bags inside {folder}",
+    ]
+    assert "Traceback" not in captured.err
+    assert [d.meta["import"]["file"] for d in DemoSet.load(target)] == [str(folder / "t0.bag")]
+
+
+def test_files_that_are_not_what_their_names_say_are_one_line(tmp_path, capsys):
+    bag = export_bag(make_demo(32, steps=40), tmp_path / "t.bag")
+    renamed = tmp_path / "data.npz"
+    np.save(tmp_path / "data.npy", np.zeros(5))
+    (tmp_path / "data.npy").rename(renamed)
+    assert main(["learn", str(renamed), "--policy", "gmm", "--out", str(tmp_path / "policy.npz")]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"pbdpomdp learn: error: {renamed} is not a readable DemoSet file: it holds a single NumPy array "
+                   "(.npy, renamed?), not an .npz archive\n")
+    archive = tmp_path / "transform.npy"
+    np.savez(tmp_path / "transform.npz", matrix=np.eye(4))
+    (tmp_path / "transform.npz").rename(archive)
+    empty = tmp_path / "empty.npy"
+    empty.write_bytes(b"")
+    short = tmp_path / "short.npy"
+    np.save(short, np.eye(3))
+    text = tmp_path / "bad.json"
+    text.write_text(json.dumps({"matrix": [[1, 0], [0]]}))
+    for path, said in [(archive, "is not a .npy array file (it is an .npz archive)"),
+                       (empty, "is not a .npy array file (it is empty)"),
+                       (short, ": transform must be a 4x4 matrix or (rotation, translation), got shape (3, 3)"),
+                       (text, "does not hold numbers in a 4x4 (or 3x3 and 3) layout")]:
+        out = tmp_path / "out.npz"
+        assert main(["import", str(bag), "--out", str(out), "--no-beliefs", "--transform", str(path)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"pbdpomdp import: error: --transform file {path}{'' if said[0] == ':' else ' '}{said}")
+        assert err.count("\n") == 1 and not out.exists()

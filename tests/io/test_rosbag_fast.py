@@ -207,7 +207,7 @@ def test_foreign_bags_import_as_before(tmp_path, fmt, storage, name, pose_type):
 
 def test_foreign_bad_bags_fail_as_before(tmp_path):
     swapped, _, _ = foreign_bag(tmp_path / "swap.bag", swap_wrench=700)
-    assert "time stamps are not strictly increasing" in _same_import(swapped, FOREIGN)
+    assert "clock jumps back by" in _same_import(swapped, FOREIGN)
     early, _, _ = foreign_bag(tmp_path / "early.bag", pose_until=8.0)
     assert "not covered" in _same_import(early, FOREIGN)
     assert _same_import(early, replace(FOREIGN, truncate=True)).meta["import"]["truncated"]

@@ -10,6 +10,7 @@ samples; the dead-reckoned path within 5 mm of the truth at the end.
 """
 from __future__ import annotations
 
+import json
 import logging
 from pathlib import Path
 
@@ -254,8 +255,8 @@ def test_empty_bags(tmp_path):
 
 def test_non_monotonic_stamps(tmp_path):
     path, _, _ = foreign_bag(tmp_path / "lab.bag", swap_wrench=700)
-    with pytest.raises(BagError, match=r"lab.bag: topic '/netft/data': time stamps are not strictly increasing: "
-                                       r"sample 701 is stamped"):
+    with pytest.raises(BagError, match=r"lab.bag: clock jumps back by 0.003\d+ s at t = 2.80\d+ s on /netft/data: "
+                                       r"sample 701 is stamped .* before sample 700 .*time stamps must strictly increase"):
         import_bag(path, FOREIGN)
 
 
@@ -375,6 +376,28 @@ def test_find_bags_expands_directories(tmp_path):
     assert "holds no bags" in str(find_bags([empty])[1][0][1])
     single = next((folder / "c").glob("*.mcap"))  # a bare ROS 2 storage file is a bag too
     assert find_bags([single])[0] == [single] and len(import_bag(single)) == 60
+
+
+def test_index_entries_are_confined_to_their_folder(tmp_path):
+    from pbdpomdp.io.rosbag import export_bags
+
+    folder = tmp_path / "session"
+    inside = export_bags([make_demo(13, steps=40), make_demo(14, steps=40)], folder)
+    outside = _exported(tmp_path, "outside.bag")
+    index = json.loads((folder / "index.json").read_text())
+    index["bags"] += [{"file": "../outside.bag"}, {"file": str(outside)}, {"file": "sub/../../outside.bag"}]
+    (folder / "index.json").write_text(json.dumps(index))
+    found, errors = find_bags([folder])
+    assert found == inside  # the outside bag is never read
+    assert [path for path, _ in errors] == [folder / "index.json"] * 3
+    messages = [str(error) for _, error in errors]
+    assert messages[0] == (f"{folder / 'index.json'}: bag index entry 2 '../outside.bag' refused: a '..' component; "
+                           f"the entries must name bags inside {folder}")
+    assert f"entry 3 {str(outside)!r} refused: an absolute path" in messages[1]
+    assert "entry 4 'sub/../../outside.bag' refused: a '..' component" in messages[2]
+    assert all("\n" not in m for m in messages)
+    result = import_bags([folder])
+    assert len(result.demos) == 2 and len(result.errors) == 3
 
 
 @pytest.mark.parametrize("kwargs, message", [

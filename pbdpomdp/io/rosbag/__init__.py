@@ -11,11 +11,14 @@ such a bag and reads such bags — ours or another tool's — back into demonstr
   message is the first one's bytes but for its numbers, and rosbags reads the first and last to the
   same bits); anything else is deserialised by rosbags message by message;
 * :mod:`~pbdpomdp.io.rosbag.export` — :func:`export_bag`, :func:`export_bags` (the topics written);
-* :mod:`~pbdpomdp.io.rosbag.read` — :func:`import_bag`, :func:`import_bags`, :func:`find_bags`,
+* :mod:`~pbdpomdp.io.rosbag.read` — :func:`import_bag`, :func:`import_bag_parts`, :func:`import_bags`, :func:`find_bags`,
   :class:`ImportResult` (what is read, and every error a bad bag raises);
 * :mod:`~pbdpomdp.io.rosbag.clean` — the import's post-processing of the streams read: NaN samples
-  dropped, stamps checked, coverage of the wrench stream, poses and twists in the target frame at the
-  wrench stamps, velocities differentiated from smoothed poses, the sensor's bias;
+  dropped, stamps checked (a clock jumping back is refused), coverage of the wrench stream, poses and
+  twists in the target frame at the wrench stamps, velocities as the slope of a local fit of the
+  poses, the sensor's bias;
+* :mod:`~pbdpomdp.io.rosbag.gaps` — gaps in time (a paused recording, a clock jumping forward): the
+  demonstration is split there, or cut, or the bag refused (``ImportOptions.on_gap``);
 * :mod:`~pbdpomdp.io.rosbag.options` — :class:`ImportOptions` and :class:`BagError`;
 * :mod:`~pbdpomdp.io.rosbag._parallel` — the one helper both :func:`export_bags` and
   :func:`import_bags` run their bags through on ``n_jobs`` worker processes (joblib), with the same
@@ -30,9 +33,9 @@ from pbdpomdp.io.rosbag.codec import (
 )
 from pbdpomdp.io.rosbag.export import export_bag, export_bags
 from pbdpomdp.io.rosbag.options import BagError, ImportOptions
-from pbdpomdp.io.rosbag.read import ImportResult, find_bags, import_bag, import_bags
+from pbdpomdp.io.rosbag.read import ImportResult, find_bags, import_bag, import_bag_parts, import_bags
 
 __all__ = [
     "BagError", "ImportOptions", "ImportResult", "WRENCH_TOPIC", "POSE_TOPIC", "TWIST_TOPIC", "META_TOPIC",
-    "export_bag", "export_bags", "find_bags", "import_bag", "import_bags", "bag_format",
+    "export_bag", "export_bags", "find_bags", "import_bag", "import_bag_parts", "import_bags", "bag_format",
 ]

@@ -3,14 +3,16 @@
 :func:`~pbdpomdp.io.rosbag.read.import_bag` reads each topic into a :class:`Stream`, then here:
 
 * :func:`clean_stream` drops the samples holding NaN/inf (counted) and checks that the stamps
-  strictly increase;
+  strictly increase (a clock that steps back is refused, named as a clock jump);
 * :func:`covered_samples` keeps the wrench samples every motion stream covers (or raises, unless the
   import truncates);
 * :func:`motion_at` maps poses and twists to the target frame and interpolates them at the wrench
   stamps (linear for positions and twists, slerp for orientations); without a twist it derives the
-  velocities from the poses smoothed by a local quadratic fit (tricube weights over ±``smoothing`` s,
-  a Savitzky–Golay filter for uneven sampling), ẋ_t = (p̂_t − p̂_{t−1}) / Δt_t and
-  ω_t = log(q̂_t ⊗ q̂_{t−1}⁻¹) / Δt_t;
+  velocities from a local quadratic fit of the poses (tricube weights over ±``smoothing`` s, a
+  Savitzky–Golay filter for uneven sampling) as the fit's own slope: ẋ_t = dp̂/dt and
+  ω_t = 2 vec(dq̂/dt ⊗ q̂*) (world frame) of the fit centred in the middle of the interval
+  (τ_t − Δt_t, τ_t] the velocity covers (Δt_0 = Δt_1). Differencing smoothed positions at the
+  wrench rate instead would amplify the tracking noise;
 * :func:`sensor_bias` is the force sensor's bias: the mean wrench over the still samples of the
   first ``bias_window`` s.
 
@@ -52,8 +54,17 @@ class Stream:
 
 
 # -- the streams -------------------------------------------------------------------------------
-def clean_stream(path: Path, stream: Stream) -> Stream:
-    """Drop NaN samples (counted) and check that stamps strictly increase."""
+def seconds(value: float) -> str:
+    """A duration or time in s, as said in messages: six significant digits (``60``, ``1.49``, ``1e+06``)."""
+    return f"{value:.6g}"
+
+
+def clean_stream(path: Path, stream: Stream, origin_ns: int | None = None) -> Stream:
+    """Drop NaN samples (counted) and check that stamps strictly increase.
+
+    A clock that jumps back is named as such, with the time t (s after ``origin_ns``, the
+    demonstration's time origin; default the stream's first stamp) at which it jumps.
+    """
     finite = np.all(np.isfinite(stream.values), axis=1)
     dropped = int(np.count_nonzero(~finite))
     if dropped:
@@ -62,8 +73,15 @@ def clean_stream(path: Path, stream: Stream) -> Stream:
     if len(stamps) == 0:
         raise BagError(path, f"topic {stream.topic!r}: every sample holds NaN/inf ({dropped} dropped)")
     steps = np.diff(stamps)
-    if np.any(steps <= 0):
-        i = int(np.argmax(steps <= 0)) + 1
+    origin = int(stamps[0]) if origin_ns is None else int(origin_ns)
+    if np.any(steps < 0):
+        i = int(np.argmax(steps < 0)) + 1
+        raise BagError(path, f"clock jumps back by {seconds(-steps[i - 1] * 1e-9)} s at "
+                             f"t = {seconds((stamps[i - 1] - origin) * 1e-9)} s on {stream.topic}: sample {i} is stamped "
+                             f"{stamps[i] * 1e-9:.9f} s, before sample {i - 1} at {stamps[i - 1] * 1e-9:.9f} s "
+                             f"({int(np.count_nonzero(steps < 0))} such step(s)); time stamps must strictly increase")
+    if np.any(steps == 0):
+        i = int(np.argmax(steps == 0)) + 1
         raise BagError(path, f"topic {stream.topic!r}: time stamps are not strictly increasing: sample {i} is "
                              f"stamped {stamps[i] * 1e-9:.9f} s after sample {i - 1} at {stamps[i - 1] * 1e-9:.9f} s "
                              f"({int(np.count_nonzero(steps <= 0))} such step(s))")
@@ -101,14 +119,14 @@ def covered_samples(path: Path, streams: Sequence[Stream], wrench_ns: np.ndarray
 
 
 # -- rotations and smoothing -------------------------------------------------------------------
-def _angular_velocity(quats: np.ndarray, dt: np.ndarray) -> np.ndarray:
-    """World-frame ω (T, 3) with ω_t = log(q_t ⊗ q_{t−1}⁻¹) / Δt_t for t ≥ 1, and ω_0 = ω_1."""
-    omega = np.zeros((len(quats), 3))
-    if len(quats) > 1:
-        rotations = Rotation.from_quat(quats)
-        omega[1:] = (rotations[1:] * rotations[:-1].inv()).as_rotvec() / dt[1:, None]
-        omega[0] = omega[1]
-    return omega
+def _angular_velocity(quats: np.ndarray, rates: np.ndarray) -> np.ndarray:
+    """World-frame ω (N, 3), rad/s, of unit-norm-able quaternions q (N, 4) xyzw with derivatives q̇ (N, 4)
+    per s: of u = q/|q|, u̇ = (q̇ − u (u·q̇))/|q| and ω = 2 vec(u̇ ⊗ u*) = 2 (u_w u̇_v − u̇_w u_v + u_v × u̇_v)."""
+    norm = np.linalg.norm(quats, axis=1, keepdims=True)
+    unit = quats / norm
+    rate = (rates - unit * np.einsum("ij,ij->i", unit, rates)[:, None]) / norm
+    vector, scalar = unit[:, :3], unit[:, 3:]
+    return 2.0 * (scalar * rate[:, :3] - rate[:, 3:] * vector + np.cross(vector, rate[:, :3]))
 
 
 def _same_hemisphere(quats: np.ndarray) -> np.ndarray:
@@ -120,15 +138,25 @@ def _same_hemisphere(quats: np.ndarray) -> np.ndarray:
     return out
 
 
-def _local_quadratic(times: np.ndarray, values: np.ndarray, targets: np.ndarray, half_width: float) -> np.ndarray:
-    """Smoothed values (N, d) at ``targets`` (N,) of samples (times (M,), values (M, d)).
+def _local_quadratic(times: np.ndarray, values: np.ndarray, targets: np.ndarray,
+                     half_width: float) -> tuple[np.ndarray, np.ndarray]:
+    """Smoothed values (N, d) and their time derivatives (N, d) per s at ``targets`` (N,) s, of samples
+    (times (M,) s, values (M, d)).
 
-    A weighted quadratic fit in (t − τ) with tricube weights over |t − τ| < h per target τ, where h is
-    ``half_width`` widened when needed to hold at least four samples (so gaps and edges are bridged).
-    With ``half_width`` 0, or fewer than 4 samples, it is linear interpolation.
+    A weighted quadratic fit c₀ + c₁ s + c₂ s² in s = (t − τ)/h with tricube weights over |t − τ| < h
+    per target τ, where h is ``half_width`` widened when needed to hold at least four samples (so
+    gaps and edges are bridged): the value is c₀ and the derivative the fit's own slope at τ, c₁/h.
+    With ``half_width`` 0, or fewer than 4 samples, it is linear interpolation and the slope of the
+    segment holding τ (0 outside the samples, where the interpolation holds the end values).
     """
     if half_width == 0 or len(times) < 4:
-        return np.stack([np.interp(targets, times, v) for v in values.T], axis=1)
+        smooth = np.stack([np.interp(targets, times, v) for v in values.T], axis=1)
+        slopes = np.zeros_like(smooth)
+        if len(times) > 1:
+            i = np.clip(np.searchsorted(times, targets, side="right"), 1, len(times) - 1)
+            inside = (targets >= times[0]) & (targets <= times[-1])
+            slopes[inside] = ((values[i] - values[i - 1]) / (times[i] - times[i - 1])[:, None])[inside]
+        return smooth, slopes
     period = float(np.median(np.diff(times)))
     m = max(2, int(math.ceil(half_width / period)) + 1)
     centre = np.searchsorted(times, targets)
@@ -146,7 +174,7 @@ def _local_quadratic(times: np.ndarray, values: np.ndarray, targets: np.ndarray,
     normal = np.einsum("nk,nki,nkj->nij", weight, basis, basis)
     rhs = np.einsum("nk,nki,nkd->nid", weight, basis, values[index])
     coefficients = np.linalg.solve(normal + 1e-12 * np.eye(3), rhs)
-    return coefficients[:, 0, :]
+    return coefficients[:, 0, :], coefficients[:, 1, :] / h
 
 
 # -- motion and bias at the wrench stamps ------------------------------------------------------
@@ -185,15 +213,11 @@ def motion_at(path: Path, streams: dict[str, Stream], targets: np.ndarray, dt: n
         quats = Slerp(times, rotations)(clipped).as_quat() if len(times) > 1 else np.repeat(rotations.as_quat(), len(rel), 0)
         out["quat"] = quats
         if "twist" not in streams:
-            smooth = _local_quadratic(times, positions, rel, options.smoothing)
-            velocity = np.zeros_like(smooth)
-            if len(smooth) > 1:
-                velocity[1:] = np.diff(smooth, axis=0) / dt[1:, None]
-                velocity[0] = velocity[1]
-            aligned = _same_hemisphere(rotations.as_quat())
-            smooth_q = _local_quadratic(times, aligned, rel, options.smoothing)
-            smooth_q /= np.linalg.norm(smooth_q, axis=1, keepdims=True)
-            out["velocity"], out["angular_velocity"] = velocity, _angular_velocity(smooth_q, dt)
+            # the slope of the local fit in the middle of the interval each velocity covers
+            middle = rel - 0.5 * dt
+            _, velocity = _local_quadratic(times, positions, middle, options.smoothing)
+            smooth_q, rate_q = _local_quadratic(times, _same_hemisphere(rotations.as_quat()), middle, options.smoothing)
+            out["velocity"], out["angular_velocity"] = velocity, _angular_velocity(smooth_q, rate_q)
     if "twist" in streams:
         twist = streams["twist"]
         times = (twist.stamps - twist.stamps[0]) * 1e-9

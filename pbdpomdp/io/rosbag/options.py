@@ -17,7 +17,10 @@ import numpy as np
 
 from pbdpomdp.io.rosbag.codec import META_TOPIC, WRENCH_TOPIC
 
-__all__ = ["BagError", "ImportOptions", "COLLECTED_ERRORS"]
+__all__ = ["BagError", "ImportOptions", "COLLECTED_ERRORS", "ON_GAP"]
+
+#: What :attr:`ImportOptions.on_gap` may say: split the demonstration at a gap, cut it there, or refuse.
+ON_GAP = ("split", "cut", "error")
 
 
 class BagError(ValueError):
@@ -96,6 +99,11 @@ class ImportOptions:
     truncate : bool
         When the motion stream does not cover the wrench stream, cut the demonstration to the covered
         span (and record it in ``meta["import"]["truncated"]``) instead of raising (default False).
+    on_gap : {"split", "cut", "error"}
+        What a gap in time does (a step of a stream longer than 10 of its median periods and 0.5 s: a
+        paused recording, a clock stepped forward; :mod:`~pbdpomdp.io.rosbag.gaps`): ``"split"``
+        (default) makes one demonstration of each part between the gaps, ``"cut"`` keeps the first
+        part, ``"error"`` refuses the bag. Each is said in one warning naming the streams and times.
     meta : dict
         Extra metadata merged over the bag's (e.g. ``{"socket": "B"}``).
     """
@@ -112,6 +120,7 @@ class ImportOptions:
     smoothing: float = 0.05
     differentiate: bool = False
     truncate: bool = False
+    on_gap: str = "split"
     meta: Mapping = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -123,6 +132,8 @@ class ImportOptions:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite non-negative number, got {value!r}")
+        if self.on_gap not in ON_GAP:
+            raise ValueError(f"on_gap must be one of {', '.join(ON_GAP)}, got {self.on_gap!r}")
         if self.differentiate and self.twist_topic is not None:
             raise ValueError("differentiate=True ignores twists: do not name a twist_topic as well")
         object.__setattr__(self, "transform", _rigid(self.transform))

@@ -1,6 +1,7 @@
 """Reading ROS 1 / ROS 2 bags — ours or another tool's — into demonstrations (rosbags 0.11).
 
-:func:`import_bag` reads one bag, :func:`import_bags` many (:func:`find_bags` expands directories),
+:func:`import_bag` reads one bag, :func:`import_bag_parts` one bag that may split at gaps in time,
+:func:`import_bags` many (:func:`find_bags` expands directories, confined to a folder's ``index.json``),
 with the topics and processing of :class:`~pbdpomdp.io.rosbag.options.ImportOptions`:
 
 * wrench from ``WrenchStamped`` (header stamps) or ``Wrench`` (bag times); its stamps are the clock
@@ -9,10 +10,14 @@ with the topics and processing of :class:`~pbdpomdp.io.rosbag.options.ImportOpti
   twist topic, at any (uneven) rate. Poses are mapped to the target (wall = socket) frame by the rigid
   transform T = [R t; 0 1] (p ← R p + t, q ← R ⊗ q, velocities ← R v) and interpolated at the wrench
   stamps (linear for positions, slerp for orientations): the result is ``true_position``. Without a
-  twist, velocities come from poses smoothed by a local quadratic fit (tricube weights over
-  ±``smoothing`` s, on the non-uniform pose times — a Savitzky–Golay filter for uneven sampling)
-  evaluated at the wrench stamps: ẋ_t = (p̂_t − p̂_{t−1}) / Δt_t and ω_t = log(q̂_t ⊗ q̂_{t−1}⁻¹) / Δt_t
-  (so dead-reckoning the velocities reproduces the smoothed path exactly); ẋ_0 = ẋ_1, ω_0 = ω_1;
+  twist, velocities come from a local quadratic fit of the poses (tricube weights over
+  ±``smoothing`` s, on the non-uniform pose times — a Savitzky–Golay filter for uneven sampling):
+  ẋ_t and ω_t are the fit's own slope in the middle of the interval (τ_t − Δt_t, τ_t] each covers
+  (:func:`pbdpomdp.io.rosbag.clean.motion_at`);
+* the streams' time: a clock that steps back is an error; a gap (a step longer than 10 median
+  periods of its stream and 0.5 s: a paused recording, a clock stepped forward) splits the bag into
+  one demonstration per part, or cuts it, or refuses it (``on_gap``; :mod:`pbdpomdp.io.rosbag.gaps`),
+  said in one warning; nothing is integrated across it;
 * the sensor's bias — the mean wrench over the samples of the first ``bias_window`` s that are still
   (speed ≤ ``still_speed``) — is subtracted (unless the bag says its wrench is tared), optionally the
   wrench is rotated from the sensor frame by the tracked orientation, and ỹ = h(φ) is computed with
@@ -46,7 +51,8 @@ from scipy.spatial.transform import Rotation
 
 from pbdpomdp.io.dataset import DemoSet, Demonstration
 from pbdpomdp.io.rosbag._parallel import check_jobs, run_each
-from pbdpomdp.io.rosbag.clean import Stream, clean_stream, covered_samples, motion_at, sensor_bias
+from pbdpomdp.io.rosbag.clean import Stream, clean_stream, covered_samples, motion_at, seconds, sensor_bias
+from pbdpomdp.io.rosbag.gaps import split_at_gaps
 from pbdpomdp.io.rosbag.codec import (
     INDEX_NAME, META_FORMAT, META_VERSION, POSE_TOPIC, POSE_TYPES, STRING, TWIST_STAMPED, TWIST_TOPIC, TWIST_TYPES,
     WRENCH, WRENCH_TYPES, BagFormat, bag_format, decode_stream, reference_typestore, stamp_ns, values_of,
@@ -54,7 +60,7 @@ from pbdpomdp.io.rosbag.codec import (
 from pbdpomdp.io.rosbag.options import COLLECTED_ERRORS, BagError, ImportOptions
 from pbdpomdp.world import feature_from_wrench
 
-__all__ = ["ImportResult", "find_bags", "import_bag", "import_bags"]
+__all__ = ["ImportResult", "find_bags", "import_bag", "import_bag_parts", "import_bags"]
 
 # The package's one logger (the name the CLI prints), whose records are carried back from the workers.
 log = logging.getLogger(__package__)
@@ -204,14 +210,17 @@ def import_bag(path: str | os.PathLike, options: ImportOptions | None = None, **
         On the wrench clock, in the target frame, without beliefs (see :meth:`DemoSet.with_beliefs`).
         ``true_position`` holds the tracked positions (unless the bag says its poses were dead-reckoned).
         ``meta`` is the bag's metadata, updated with ``options.meta`` and ``meta["import"]`` (file,
-        topics, dropped NaN counts, bias, truncation).
+        topics, dropped NaN counts, bias, truncation, gaps in time and which part of the bag it is).
 
     Raises
     ------
     FileNotFoundError
         ``path`` does not exist.
     BagError
-        Anything wrong with the bag (see the module docstring); the message names the file.
+        Anything wrong with the bag (see the module docstring); the message names the file. A bag
+        that splits at a gap in time into several demonstrations (``on_gap="split"``) raises too,
+        naming the gaps: read it with :func:`import_bag_parts` (or :func:`import_bags`), or pass
+        ``on_gap="cut"`` to keep its first part.
     """
     options = ImportOptions() if options is None else options
     if overrides:
@@ -219,16 +228,66 @@ def import_bag(path: str | os.PathLike, options: ImportOptions | None = None, **
     return _import_bag(Path(path), options)
 
 
+def import_bag_parts(path: str | os.PathLike, options: ImportOptions | None = None,
+                     **overrides: Any) -> list[Demonstration]:
+    """Read one bag into its demonstrations: one, or one per part between its gaps in time.
+
+    As :func:`import_bag`, but a bag whose clock jumps forward (a paused recording, a clock step;
+    :mod:`~pbdpomdp.io.rosbag.gaps`) gives, with ``on_gap="split"`` (the default), one
+    demonstration per part, in order, each with ``meta["import"]["part"] = {"index", "of", "on_gap"}``
+    and the gaps in ``meta["import"]["gaps"]``. :func:`import_bags` reads bags this way.
+    """
+    options = ImportOptions() if options is None else options
+    if overrides:
+        options = replace(options, **overrides)
+    return _import_parts(Path(path), options)
+
+
 def _import_bag(path: Path, options: ImportOptions, fast_decode: bool = True) -> Demonstration:
     """:func:`import_bag` with explicit options; ``fast_decode`` False reads every message with rosbags."""
+    demos = _import_parts(path, options, fast_decode)
+    if len(demos) > 1:
+        gaps = ", ".join(f"{seconds(g['length'])} s at t = {seconds(g['at'])} s on {g['topic']}"
+                         for g in demos[0].meta["import"]["gaps"])
+        raise BagError(path, f"the clock jumps forward ({gaps}): the bag holds {len(demos)} demonstrations; read "
+                             "them with import_bag_parts() or import_bags(), or pass on_gap='cut' to keep the first")
+    return demos[0]
+
+
+def _import_parts(path: Path, options: ImportOptions, fast_decode: bool = True) -> list[Demonstration]:
+    """Every demonstration of the bag at ``path`` (see :func:`import_bag_parts`)."""
     if not path.exists():
         raise FileNotFoundError(f"bag {path} does not exist")
     streams, info, topic_types = _read_streams(path, options, fast_decode)
-    streams = {role: clean_stream(path, stream) for role, stream in streams.items()}
     info = info or {}
-    wrench = streams["wrench"]
+    wrench = clean_stream(path, streams["wrench"], info.get("time_origin_ns"))
     origin = int(info.get("time_origin_ns", wrench.stamps[0]))
+    streams = {role: wrench if role == "wrench" else clean_stream(path, stream, origin)
+               for role, stream in streams.items()}
+    parts, gaps = split_at_gaps(path, streams, origin, options.on_gap)
+    demos, bias = [], None
+    for k, part in enumerate(parts):
+        where = None if gaps is None else {"index": k, "of": gaps["parts"], "on_gap": gaps["on_gap"]}
+        demo, bias = _demonstration(path, part, info, origin, topic_types, options, bias, where, gaps)
+        demos.append(demo)
+    return demos
+
+
+def _demonstration(path: Path, streams: dict[str, Stream], info: dict, origin: int, topic_types: dict,
+                   options: ImportOptions, bias: np.ndarray | None, part: dict | None,
+                   gaps: dict | None) -> tuple[Demonstration, np.ndarray | None]:
+    """The demonstration of the cleaned ``streams`` (one part of a bag) and the sensor bias removed.
+
+    ``bias`` None: estimated here if the import removes it (the first part); else the first part's,
+    removed from this one too (the same sensor, and a later part need not start still).
+    """
+    wrench = streams["wrench"]
     motion_streams = [streams[r] for r in ("pose", "twist") if r in streams]
+    for stream in motion_streams:
+        if len(stream.stamps) == 0:
+            raise BagError(path, f"motion topic {stream.topic!r} has no sample in part {part['index']} of the bag "
+                                 f"(t = {seconds((wrench.stamps[0] - origin) * 1e-9)} to "
+                                 f"{seconds((wrench.stamps[-1] - origin) * 1e-9)} s)")
     keep, truncated = covered_samples(path, motion_streams, wrench.stamps, options.truncate)
     wrench_ns, values = wrench.stamps[keep], wrench.values[keep]
     time = (wrench_ns - origin) * 1e-9
@@ -237,8 +296,9 @@ def _import_bag(path: Path, options: ImportOptions, fast_decode: bool = True) ->
     dt[0] = dt[1] if len(time) > 1 else 0.0
     motion = motion_at(path, streams, wrench_ns, dt, options)
     remove = options.remove_bias if options.remove_bias is not None else not info.get("wrench_tared", False)
-    bias = sensor_bias(path, values, time, motion["velocity"], options) if remove else None
-    if bias is not None:
+    if remove and bias is None:
+        bias = sensor_bias(path, values, time, motion["velocity"], options)
+    if remove:
         values = values - bias
     if options.rotate_wrench:
         if motion["quat"] is None:
@@ -264,8 +324,10 @@ def _import_bag(path: Path, options: ImportOptions, fast_decode: bool = True) ->
         "types": {role: s.msgtype for role, s in streams.items()},
         "velocity_from": "twist" if "twist" in streams else "differentiated_pose",
         "dropped_nan": {role: s.dropped_nan for role, s in streams.items()},
-        "bias": None if bias is None else bias.tolist(),
+        "bias": None if not remove else bias.tolist(),
         "truncated": truncated,
+        "gaps": [] if gaps is None else gaps["gaps"],
+        "part": part,
         "transform": None if options.transform is None else options.transform.tolist(),
         "all_topics": topic_types,
     }
@@ -274,7 +336,7 @@ def _import_bag(path: Path, options: ImportOptions, fast_decode: bool = True) ->
             time=time, velocity=motion["velocity"], angular_velocity=motion["angular_velocity"], wrench=values,
             feature=feature_from_wrench(values), true_position=position, meta=meta,
             edge_at=index_of("edge_time"), connected_at=index_of("connected_time"),
-        )
+        ), bias
     except ValueError as error:
         raise BagError(path, f"the imported demonstration is invalid: {error}") from None
 
@@ -284,12 +346,28 @@ def _is_bag(path: Path) -> bool:
     return path.suffix in (".bag", ".mcap", ".db3") and path.is_file() or (path / "metadata.yaml").is_file()
 
 
+def _unconfined(entry: Any) -> str | None:
+    """Why an ``index.json`` entry does not name a path inside its folder (None: it does)."""
+    if not isinstance(entry, str) or not entry:
+        return "not a non-empty file name"
+    if "\0" in entry:
+        return "it holds a NUL character"
+    parts = Path(entry)
+    if parts.is_absolute() or entry.startswith(("/", "\\")):
+        return "an absolute path"
+    if ".." in parts.parts or ".." in entry.replace("\\", "/").split("/"):
+        return "a '..' component"
+    return None
+
+
 def find_bags(paths: Iterable[str | os.PathLike]) -> tuple[list[Path], list[tuple[Path, Exception]]]:
     """Expand files and directories into bag paths, in order.
 
     A ``.bag`` / ``.mcap`` / ``.db3`` file or a ROS 2 bag directory (with ``metadata.yaml``) is itself;
     another directory contributes the bags listed in its ``index.json`` (as :func:`export_bags` writes
-    it) or else the bags directly inside it, sorted by name. Returns the bags and, for each path that is
+    it) or else the bags directly inside it, sorted by name. The entries of an ``index.json`` are
+    confined to its folder: an absolute path or a ``..`` component is refused (an error naming the
+    entry; the other entries are kept). Returns the bags and, for each path that is
     missing or holds no bag, the error.
     """
     found: list[Path] = []
@@ -304,9 +382,19 @@ def find_bags(paths: Iterable[str | os.PathLike]) -> tuple[list[Path], list[tupl
             index = path / INDEX_NAME
             if index.is_file():
                 try:
-                    listed = [path / entry["file"] for entry in json.loads(index.read_text())["bags"]]
-                except (ValueError, KeyError, TypeError) as error:
+                    entries = [entry["file"] for entry in json.loads(index.read_text())["bags"]]
+                except (ValueError, KeyError, TypeError, UnicodeDecodeError) as error:
                     errors.append((index, BagError(index, f"unreadable bag index: {error}")))
+                    continue
+                listed = []
+                for i, entry in enumerate(entries):
+                    problem = _unconfined(entry)
+                    if problem is None:
+                        listed.append(path / entry)
+                    else:
+                        errors.append((index, BagError(index, f"bag index entry {i} {entry!r} refused: {problem}; "
+                                                              f"the entries must name bags inside {path}")))
+                if not listed and entries:
                     continue
             else:
                 listed = sorted(p for p in path.iterdir() if _is_bag(p))
@@ -357,14 +445,14 @@ def import_bags(paths: Iterable[str | os.PathLike], options: ImportOptions | Non
     bags, errors = find_bags(paths)
     demos = []
     tasks = [(bag, options) for bag in bags]
-    for bag, result in zip(bags, run_each(_import_bag, tasks, n_jobs, expected=COLLECTED_ERRORS)):
+    for bag, result in zip(bags, run_each(_import_parts, tasks, n_jobs, expected=COLLECTED_ERRORS)):
         if isinstance(result, COLLECTED_ERRORS):
             log.warning("skipping %s", result)
             errors.append((bag, result))
         elif isinstance(result, Exception):
             raise result
         else:
-            demos.append(result)
+            demos.extend(result)
         if progress is not None:
             progress(1)
     set_meta = dict(meta or {})
