@@ -130,54 +130,32 @@ def run_teachers(args: argparse.Namespace) -> int:
 
 # -- import -------------------------------------------------------------------------------------
 def _load_transform(path: Path | None) -> np.ndarray | tuple | None:
-    """The ``--transform`` file's matrix (4x4) or (rotation, translation); any problem is a ValueError
-    naming the file."""
     if path is None:
         return None
-    if path.is_dir():
-        raise ValueError(f"--transform file {path} is a directory")
     if not path.is_file():
         raise FileNotFoundError(f"--transform file {path} does not exist")
     if path.suffix == ".npy":
-        with open(path, "rb") as stream:
-            head = stream.read(6)
-        if head != b"\x93NUMPY":
-            found = ("it is an .npz archive" if head.startswith(b"PK") else "it is empty" if not head
-                     else f"it starts with {head!r}")
-            raise ValueError(f"--transform file {path} is not a .npy array file ({found})")
-        try:
-            return np.asarray(np.load(path, allow_pickle=False), dtype=float)
-        except (OSError, EOFError, ValueError, TypeError) as error:
-            raise ValueError(f"--transform file {path} is not a readable numeric .npy array: {error}") from None
+        return np.load(path, allow_pickle=False)
     try:
         data = json.loads(path.read_text())
-    except (ValueError, UnicodeDecodeError) as error:
+    except ValueError as error:
         raise ValueError(f"--transform file {path} is not JSON: {error}") from None
-    try:
-        if isinstance(data, dict) and "matrix" in data:
-            return np.asarray(data["matrix"], dtype=float)
-        if isinstance(data, dict) and {"rotation", "translation"} <= set(data):
-            return (np.asarray(data["rotation"], dtype=float), np.asarray(data["translation"], dtype=float))
-        if isinstance(data, list):
-            return np.asarray(data, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"--transform file {path} does not hold numbers in a 4x4 (or 3x3 and 3) layout: {error}") from None
+    if isinstance(data, dict) and "matrix" in data:
+        return np.asarray(data["matrix"], dtype=float)
+    if isinstance(data, dict) and {"rotation", "translation"} <= set(data):
+        return (np.asarray(data["rotation"], dtype=float), np.asarray(data["translation"], dtype=float))
+    if isinstance(data, list):
+        return np.asarray(data, dtype=float)
     raise ValueError(f"--transform file {path} must hold a 4x4 list, {{'matrix': 4x4}} or {{'rotation', 'translation'}}")
 
 
 def _options(args: argparse.Namespace):
     from pbdpomdp.io.rosbag import ImportOptions
 
-    transform = _load_transform(args.transform)
-    if transform is not None:
-        try:
-            ImportOptions(transform=transform)
-        except ValueError as error:
-            raise ValueError(f"--transform file {args.transform}: {error}") from None
     fields = {
         "pose_topic": args.pose_topic,
         "twist_topic": args.twist_topic,
-        "transform": transform,
+        "transform": _load_transform(args.transform),
         "rotate_wrench": args.rotate_wrench,
         "differentiate": args.differentiate,
         "truncate": args.truncate,

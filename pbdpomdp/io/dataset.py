@@ -276,31 +276,6 @@ def _check_filter_source(source: Any) -> Callable[["Demonstration"], Filter]:
     raise ValueError(f"filter must be a Filter or a callable demo -> Filter, got {type(source).__name__}")
 
 
-#: How the first bytes of a file say what it is, for files that are not ``.npz`` (zip) archives.
-_MAGIC = ((b"\x93NUMPY", "it holds a single NumPy array (.npy, renamed?), not an .npz archive"),
-          (b"\x80", "it is a Python pickle, which is never loaded"),
-          (b"\x89HDF", "it is an HDF5 file, not an .npz archive"),
-          (b"\x1f\x8b", "it is gzip-compressed, not an .npz archive"))
-
-
-def _not_npz(path: Path) -> str | None:
-    """What the file at ``path`` is instead of an ``.npz`` (zip) archive, judged from its first bytes;
-    None if it starts like a zip archive (it may still be damaged: :func:`numpy.load` says)."""
-    try:
-        with open(path, "rb") as stream:
-            head = stream.read(8)
-    except OSError as error:
-        return f"cannot read it: {error.strerror or error}"
-    if head.startswith((b"PK\x03\x04", b"PK\x05\x06")):
-        return None
-    if not head:
-        return "the file is empty"
-    for magic, said in _MAGIC:
-        if head.startswith(magic):
-            return said
-    return f"not an .npz (zip) archive: it starts with {head!r}"
-
-
 def _matches(value: Any, wanted: Any) -> bool:
     if isinstance(wanted, (list, tuple, set, frozenset)):
         return value in wanted
@@ -484,21 +459,16 @@ class DemoSet(Sequence):
         FileNotFoundError
             ``path`` does not exist.
         ValueError
-            The file is not a DemoSet (a directory, empty, a ``.npy`` array or any other file that is
-            not an ``.npz`` archive — judged from its first bytes —, corrupt, truncated, no metadata
-            member), has another format version, or its arrays disagree with its metadata. One line,
-            naming the file.
+            The file is not a DemoSet (corrupt, truncated, not an ``.npz``, no metadata member), has
+            another format version, or its arrays disagree with its metadata. The message names the file.
         """
         path = Path(path)
-        if path.is_dir():
-            raise ValueError(f"{path} is a directory, not a DemoSet file")
         if not path.is_file():
             raise FileNotFoundError(f"DemoSet file {path} does not exist")
-        kind = _not_npz(path)
-        if kind is not None:
-            raise ValueError(f"{path} is not a readable DemoSet file: {kind}")
         try:
             with np.load(path, allow_pickle=False) as archive:
+                if not hasattr(archive, "files"):
+                    raise ValueError("it holds a single .npy array, not an .npz archive")
                 members = {name: archive[name] for name in archive.files}
         except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile, zlib.error, NotImplementedError,
                 RuntimeError) as error:  # what zipfile and numpy raise for damaged archives

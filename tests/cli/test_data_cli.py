@@ -185,31 +185,3 @@ def test_import_refuses_index_entries_outside_the_folder(tmp_path, capsys):
     assert "Traceback" not in captured.err
     assert [d.meta["import"]["file"] for d in DemoSet.load(target)] == [str(folder / "t0.bag")]
 
-
-def test_files_that_are_not_what_their_names_say_are_one_line(tmp_path, capsys):
-    bag = export_bag(make_demo(32, steps=40), tmp_path / "t.bag")
-    renamed = tmp_path / "data.npz"
-    np.save(tmp_path / "data.npy", np.zeros(5))
-    (tmp_path / "data.npy").rename(renamed)
-    assert main(["learn", str(renamed), "--policy", "gmm", "--out", str(tmp_path / "policy.npz")]) == 2
-    err = capsys.readouterr().err
-    assert err == (f"pbdpomdp learn: error: {renamed} is not a readable DemoSet file: it holds a single NumPy array "
-                   "(.npy, renamed?), not an .npz archive\n")
-    archive = tmp_path / "transform.npy"
-    np.savez(tmp_path / "transform.npz", matrix=np.eye(4))
-    (tmp_path / "transform.npz").rename(archive)
-    empty = tmp_path / "empty.npy"
-    empty.write_bytes(b"")
-    short = tmp_path / "short.npy"
-    np.save(short, np.eye(3))
-    text = tmp_path / "bad.json"
-    text.write_text(json.dumps({"matrix": [[1, 0], [0]]}))
-    for path, said in [(archive, "is not a .npy array file (it is an .npz archive)"),
-                       (empty, "is not a .npy array file (it is empty)"),
-                       (short, ": transform must be a 4x4 matrix or (rotation, translation), got shape (3, 3)"),
-                       (text, "does not hold numbers in a 4x4 (or 3x3 and 3) layout")]:
-        out = tmp_path / "out.npz"
-        assert main(["import", str(bag), "--out", str(out), "--no-beliefs", "--transform", str(path)]) == 2
-        err = capsys.readouterr().err
-        assert err.startswith(f"pbdpomdp import: error: --transform file {path}{'' if said[0] == ':' else ' '}{said}")
-        assert err.count("\n") == 1 and not out.exists()

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import json
 import os
-import pickle
 import zipfile
 
 import numpy as np
@@ -161,26 +160,6 @@ def test_load_corrupt_file(demoset, tmp_path):
     text.write_text("hello")
     with pytest.raises(ValueError, match="text.npz is not a readable DemoSet file"):
         DemoSet.load(text)
-
-
-def test_load_files_that_are_not_npz_archives(demoset, tmp_path):
-    """A .npy renamed .npz (numeric or object), an empty file, a pickle, a directory: one line each."""
-    cases = {}
-    np.save(tmp_path / "array.npy", np.zeros((4, 3)))
-    np.save(tmp_path / "objects.npy", np.array([{"a": 1}], dtype=object), allow_pickle=True)
-    for name in ("array", "objects"):
-        os.replace(tmp_path / f"{name}.npy", tmp_path / f"{name}.npz")
-        cases[f"{name}.npz"] = r"it holds a single NumPy array \(.npy, renamed\?\), not an .npz archive"
-    (tmp_path / "empty.npz").write_bytes(b"")
-    cases["empty.npz"] = "the file is empty"
-    (tmp_path / "pickled.npz").write_bytes(pickle.dumps({"demos": []}))
-    cases["pickled.npz"] = "it is a Python pickle, which is never loaded"
-    (tmp_path / "folder.npz").mkdir()
-    for name, said in cases.items():
-        with pytest.raises(ValueError, match=rf"^{tmp_path / name} is not a readable DemoSet file: {said}$"):
-            DemoSet.load(tmp_path / name)
-    with pytest.raises(ValueError, match=r"folder.npz is a directory, not a DemoSet file$"):
-        DemoSet.load(tmp_path / "folder.npz")
 
 
 def _rewrite(path, out, edit):
