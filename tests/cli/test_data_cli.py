@@ -15,7 +15,7 @@ from pbdpomdp.cli import main
 from pbdpomdp.io.dataset import DemoSet
 from pbdpomdp.io.rosbag import export_bag
 from tests.io.synthetic import make_demo
-from tests.io.test_rosbag_time import gap_bag
+from tests.io.bags import gap_bag
 
 
 @pytest.fixture

@@ -97,3 +97,51 @@ def write_bag(path: Path, fmt: str, topics: dict[str, tuple[str, list[tuple[int,
 
 def meta_message(messages: Messages, ns: int, meta: dict) -> tuple[int, object]:
     return ns, messages.string(json.dumps(meta))
+
+
+# -- a bag whose clock jumps forward -------------------------------------------------------------
+# A 250 Hz wrench and a 120 Hz pose stream of a plug that rests for 0.3 s, then moves at VELOCITY, on
+# an epoch clock; the clock jumps forward by ``jump`` s after 1.5 s while the plug moves on (it is
+# PAUSE_SHIFT further along when the recording resumes).
+EPOCH_NS = 1_700_000_000_000_000_000
+WRENCH = "/ft_sensor/wrench"
+POSE = "/optitrack/plug/pose"
+TWIST = "/optitrack/plug/twist"
+VELOCITY = np.array([0.0, -0.03, 0.02])  # m/s, after the first 0.3 s
+PAUSE_SHIFT = np.array([0.0, -0.02, 0.0])  # m the plug moves while the recording is paused
+
+
+def paused_position(t: np.ndarray, jump: float) -> np.ndarray:
+    """The plug's position (m) at bag time t (s since the first stamp)."""
+    before = np.clip(np.where(t > 1.5 + jump / 2, t - jump, t) - 0.3, 0.0, None)
+    return np.array([0.45, 0.15, 0.10]) + before[:, None] * VELOCITY + (t > 1.5 + jump / 2)[:, None] * PAUSE_SHIFT
+
+
+def gap_bag(path: Path, jump: float, *, wrench_pause: bool = True, pose_pause: bool = True, twist: bool = False,
+            fmt: str = "ros1", storage: str = "sqlite3") -> tuple[Path, np.ndarray]:
+    """A bag (``fmt`` ros1 or ros2, a ROS 2 bag in ``storage`` sqlite3 or mcap) whose clock jumps
+    forward by ``jump`` s at t = 1.5 s on the paused streams (and, with ``twist``, a twist stream of
+    the true velocity at the pose times); returns the path and the wrench times (s since the first
+    stamp)."""
+    m = Messages(fmt)
+
+    def times(rate: float, paused: bool) -> np.ndarray:
+        first = np.arange(0.0, 1.5 + 1e-9, 1.0 / rate)
+        if paused:
+            return np.r_[first, 1.5 + jump + np.arange(0.0, 1.5, 1.0 / rate)]
+        return np.r_[first, np.arange(first[-1] + 1.0 / rate, 3.0 + jump, 1.0 / rate)]
+
+    tw, tp = times(250.0, wrench_pause), times(120.0, pose_pause)
+    ns_w = EPOCH_NS + np.rint(tw * 1e9).astype(np.int64)
+    ns_p = EPOCH_NS + np.rint(tp * 1e9).astype(np.int64)
+    topics = {
+        WRENCH: ("geometry_msgs/msg/WrenchStamped", [(int(n), m.wrench_stamped(int(n), np.zeros(6))) for n in ns_w]),
+        POSE: ("geometry_msgs/msg/PoseStamped",
+               [(int(n), m.pose_stamped(int(n), p, [0, 0, 0, 1])) for n, p in zip(ns_p, paused_position(tp, jump))]),
+    }
+    if twist:
+        moving = (np.where(tp > 1.5 + jump / 2, tp - jump, tp) > 0.3)[:, None] * VELOCITY
+        topics[TWIST] = ("geometry_msgs/msg/TwistStamped",
+                         [(int(n), m.twist_stamped(int(n), v, [0, 0, 0])) for n, v in zip(ns_p, moving)])
+    write_bag(path, fmt, topics, storage)
+    return path, tw

@@ -2,69 +2,28 @@
 demonstration, a clock stepping back is refused as such, and velocities differentiated from jittery,
 unevenly sampled poses follow the true motion (the local quadratic fit's own slope).
 
-The bags are written with rosbags as another tool would (:mod:`tests.io.bags`): a 250 Hz wrench and a
-120 Hz pose stream of a plug that rests for 0.3 s, then moves at (0, −3, 2) cm/s, on an epoch clock;
-the clock jumps forward by ``jump`` s after 1.5 s while the plug moves on (it is 2 cm further along y
-when the recording resumes). The import of such bags through the CLI, with beliefs, is tested in
+The bags are written with rosbags as another tool would (:func:`tests.io.bags.gap_bag`): a 250 Hz
+wrench and a 120 Hz pose stream of a plug that rests for 0.3 s, then moves at (0, −3, 2) cm/s, on an
+epoch clock; the clock jumps forward by ``jump`` s after 1.5 s while the plug moves on (it is 2 cm
+further along y when the recording resumes). The import of such bags through the CLI, with beliefs, is tested in
 tests/cli/test_data_cli.py.
 """
 from __future__ import annotations
 
 import logging
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from pbdpomdp.io.rosbag import BagError, ImportOptions, import_bag, import_bag_parts, import_bags
 
-from .bags import Messages, write_bag
-
-EPOCH_NS = 1_700_000_000_000_000_000
-WRENCH = "/ft_sensor/wrench"
-POSE = "/optitrack/plug/pose"
-TWIST = "/optitrack/plug/twist"
-VELOCITY = np.array([0.0, -0.03, 0.02])  # m/s, after the first 0.3 s
-PAUSE_SHIFT = np.array([0.0, -0.02, 0.0])  # m the plug moves while the recording is paused
+from .bags import EPOCH_NS, POSE, VELOCITY, WRENCH, Messages, gap_bag, paused_position, write_bag
 
 
-def _position(t: np.ndarray, jump: float) -> np.ndarray:
-    """The plug's position (m) at bag time t (s since the first stamp)."""
-    before = np.clip(np.where(t > 1.5 + jump / 2, t - jump, t) - 0.3, 0.0, None)
-    return np.array([0.45, 0.15, 0.10]) + before[:, None] * VELOCITY + (t > 1.5 + jump / 2)[:, None] * PAUSE_SHIFT
-
-
-def gap_bag(path: Path, jump: float, *, wrench_pause: bool = True, pose_pause: bool = True, twist: bool = False,
-            fmt: str = "ros1") -> tuple[Path, np.ndarray]:
-    """A bag whose clock jumps forward by ``jump`` s at t = 1.5 s on the paused streams (and, with
-    ``twist``, a twist stream of the true velocity at the pose times); returns the path and the wrench
-    times (s since the first stamp)."""
-    m = Messages(fmt)
-
-    def times(rate: float, paused: bool) -> np.ndarray:
-        first = np.arange(0.0, 1.5 + 1e-9, 1.0 / rate)
-        if paused:
-            return np.r_[first, 1.5 + jump + np.arange(0.0, 1.5, 1.0 / rate)]
-        return np.r_[first, np.arange(first[-1] + 1.0 / rate, 3.0 + jump, 1.0 / rate)]
-
-    tw, tp = times(250.0, wrench_pause), times(120.0, pose_pause)
-    ns_w = EPOCH_NS + np.rint(tw * 1e9).astype(np.int64)
-    ns_p = EPOCH_NS + np.rint(tp * 1e9).astype(np.int64)
-    topics = {
-        WRENCH: ("geometry_msgs/msg/WrenchStamped", [(int(n), m.wrench_stamped(int(n), np.zeros(6))) for n in ns_w]),
-        POSE: ("geometry_msgs/msg/PoseStamped",
-               [(int(n), m.pose_stamped(int(n), p, [0, 0, 0, 1])) for n, p in zip(ns_p, _position(tp, jump))]),
-    }
-    if twist:
-        moving = (np.where(tp > 1.5 + jump / 2, tp - jump, tp) > 0.3)[:, None] * VELOCITY
-        topics[TWIST] = ("geometry_msgs/msg/TwistStamped",
-                         [(int(n), m.twist_stamped(int(n), v, [0, 0, 0])) for n, v in zip(ns_p, moving)])
-    write_bag(path, fmt, topics)
-    return path, tw
-
-
-def test_a_forward_clock_jump_splits_the_demonstration(tmp_path, caplog):
-    path, tw = gap_bag(tmp_path / "paused.bag", 60.0)
+@pytest.mark.parametrize("fmt, storage, name", [("ros1", "sqlite3", "paused.bag"), ("ros2", "sqlite3", "paused"),
+                                                ("ros2", "mcap", "paused_mcap")])
+def test_a_forward_clock_jump_splits_the_demonstration(tmp_path, caplog, fmt, storage, name):
+    path, tw = gap_bag(tmp_path / name, 60.0, fmt=fmt, storage=storage)
     with caplog.at_level(logging.WARNING, logger="pbdpomdp.io.rosbag"):
         result = import_bags([path])
     assert result.ok and len(result.demos) == 2
@@ -83,7 +42,7 @@ def test_a_forward_clock_jump_splits_the_demonstration(tmp_path, caplog):
         moving = demo.time > 0.4
         np.testing.assert_allclose(demo.velocity[moving], np.broadcast_to(VELOCITY, (int(moving.sum()), 3)), atol=1e-6)
     # the plug moved 2 cm during the pause: no velocity carries it (it is not integrated across)
-    np.testing.assert_allclose(second.true_position[0], _position(tw[tw > 2][:1], 60.0)[0], atol=1e-9)
+    np.testing.assert_allclose(second.true_position[0], paused_position(tw[tw > 2][:1], 60.0)[0], atol=1e-9)
     np.testing.assert_allclose(second.velocity[0], VELOCITY, atol=1e-6)
     assert first.meta["import"]["bias"] == second.meta["import"]["bias"]  # the first part's still samples
 
@@ -137,9 +96,10 @@ def test_a_clock_jump_back_is_an_error_worded_as_such(tmp_path):
 
 def test_velocity_from_jittery_uneven_poses_is_the_local_fits_slope(tmp_path):
     """120 Hz poses, unevenly spaced (each interval 0.7..1.3 periods) with 0.2 mm of tracking noise, of
-    a plug rocking vertically (z = 2.5 mm sin(π t), true sd of ż 0.56 cm/s): the difference of smoothed
-    positions at the 250 Hz wrench rate gave an sd of 0.85 cm/s (RMS error 6.4 mm/s); the fit's own
-    slope gives 0.64 cm/s (3.2 mm/s)."""
+    a plug rocking vertically (z = 2.5 mm sin(π t), true sd of ż 0.555 cm/s): the difference of
+    smoothed positions at the 250 Hz wrench rate gave an sd of 0.85 cm/s (RMS error 6.4 mm/s); the
+    fit's own slope gives 0.64 cm/s (3.2 mm/s). Over seeds 0..9 these are 0.78..0.86 cm/s
+    (5.4..6.6 mm/s) before and 0.63..0.67 cm/s (2.9..3.5 mm/s) now, so the bounds keep a margin."""
     rng = np.random.default_rng(0)
     m = Messages("ros1")
     tw = np.sort(np.arange(0.0, 4.0, 0.004) + rng.uniform(-4e-4, 4e-4, 1000))
@@ -163,8 +123,8 @@ def test_velocity_from_jittery_uneven_poses_is_the_local_fits_slope(tmp_path):
     assert demo.meta["import"]["velocity_from"] == "differentiated_pose"
     sd, true_sd = demo.velocity[:, 2].std(), true_vz.std()
     assert 0.0055 < true_sd < 0.0057
-    assert true_sd < sd < 1.2 * true_sd  # 0.64 cm/s (the difference of smoothed positions: 0.85)
-    assert np.sqrt(np.mean((demo.velocity[:, 2] - true_vz) ** 2)) < 0.004  # 3.2 mm/s (was 6.4)
+    assert true_sd < sd < 1.25 * true_sd  # 0.64 cm/s (the difference of smoothed positions: 0.85)
+    assert np.sqrt(np.mean((demo.velocity[:, 2] - true_vz) ** 2)) < 0.0045  # 3.2 mm/s (was 6.4)
     np.testing.assert_allclose(demo.velocity[:, 1].mean(), -0.01, atol=5e-4)
     # the slope of the local fit in the middle of each interval: dead-reckoning stays on the path
     reckoned = demo.true_position[0] + np.cumsum(demo.velocity * demo.intervals()[:, None], axis=0)
