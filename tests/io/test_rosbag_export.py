@@ -126,7 +126,7 @@ def test_differentiated_velocity_matches_the_true_velocity(spinning, tmp_path, f
     assert np.mean(error > 1e-6) < 0.06  # only samples near the path's kinks differ ...
     assert error.max() < 0.05  # ... by less than the speed
     assert np.sqrt(np.mean(error**2)) < np.sqrt(np.mean(measured**2))  # closer to the truth than the tracker
-    # angular velocity from orientation differences (first sample copies the second)
+    # angular velocity: the local fit's rate of the orientations
     np.testing.assert_allclose(back.angular_velocity[1:], spinning.angular_velocity[1:], rtol=0, atol=1e-4)
 
 

@@ -123,14 +123,14 @@ def test_foreign_bag_imports_with_the_right_flags(tmp_path, fmt, storage, name, 
     # positions in the wall frame
     truth = TRUTH.position(tw)
     assert np.abs(demo.true_position - truth).max() < 6e-4
-    # velocity differentiated from the smoothed 120 Hz poses
+    # velocity: the slope of the local quadratic fit of the 120 Hz poses
     error = np.linalg.norm(demo.velocity - TRUTH.velocity(tw), axis=1)
     away = ~TRUTH.near_kink(tw)
     assert np.sqrt(np.mean(error[away] ** 2)) < 7e-3
     assert np.sqrt(np.mean(error**2)) < 1e-2
     reckoned = demo.true_position[0] + np.cumsum(demo.velocity * demo.intervals()[:, None], axis=0)
     assert np.linalg.norm(reckoned[-1] - truth[-1]) < 5e-3
-    # angular velocity from the orientation differences, in the wall frame
+    # angular velocity: the local fit's rate of the orientations, in the wall frame
     omega_error = np.linalg.norm(demo.angular_velocity - TRUTH.angular_velocity(tw), axis=1)
     assert np.sqrt(np.mean(omega_error**2)) < 0.05
     # the bias is estimated from the 0.5 s of stillness and removed
