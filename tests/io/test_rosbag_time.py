@@ -129,3 +129,27 @@ def test_velocity_from_jittery_uneven_poses_is_the_local_fits_slope(tmp_path):
     # the slope of the local fit in the middle of each interval: dead-reckoning stays on the path
     reckoned = demo.true_position[0] + np.cumsum(demo.velocity * demo.intervals()[:, None], axis=0)
     assert np.abs(reckoned[-1] - position(tw[-1:])[0]).max() < 1e-3
+
+
+def test_a_motion_clock_stepping_1e6_s_forward_alone_keeps_the_covered_part(tmp_path, caplog):
+    # the motion-capture machine's clock steps 1e6 s forward at 1.5 s while the wrench runs on: the
+    # wrench samples after it have no pose on their clock, so the part before the step is kept, fast
+    m = Messages("ros1")
+    tw, tp = np.arange(0.0, 3.0, 0.004), np.arange(0.0, 3.0, 1 / 120)
+    stamped = np.where(tp > 1.5, tp + 1e6, tp)
+    ns = lambda t: int(EPOCH_NS + round(t * 1e9))  # noqa: E731
+    path = write_bag(tmp_path / "mocap_clock.bag", "ros1", {
+        WRENCH: ("geometry_msgs/msg/WrenchStamped", [(ns(t), m.wrench_stamped(ns(t), np.zeros(6))) for t in tw]),
+        POSE: ("geometry_msgs/msg/PoseStamped", [(ns(t), m.pose_stamped(ns(s), [0.45, 0.15 - 0.01 * t, 0.1], [0, 0, 0, 1]))
+                                                 for t, s in zip(tp, stamped)]),
+    })
+    with caplog.at_level(logging.WARNING, logger="pbdpomdp.io.rosbag"):
+        result = import_bags([path])
+    assert result.ok and len(result.demos) == 1
+    demo = result.demos[0]
+    assert demo.time[-1] <= 1.5 + 1e-9 and len(demo) == int(np.sum(tw <= 1.5 + 1e-9))
+    assert demo.meta["import"]["part"] == {"index": 0, "of": 1, "on_gap": "split"}
+    np.testing.assert_allclose(demo.velocity[10:, 1], -0.01, atol=1e-6)
+    said = [r.getMessage() for r in caplog.records if "clock jumps forward" in r.getMessage()]
+    assert len(said) == 1 and f"by 1e+06 s at t = 1.5 s on {POSE}" in said[0]
+    assert f"only one part holds wrench samples: kept it, {len(demo)} of {len(tw)}" in said[0]

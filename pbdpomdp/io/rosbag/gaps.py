@@ -129,8 +129,10 @@ def split_at_gaps(path: Path, streams: dict[str, Stream], origin_ns: int,
     if on_gap == "cut":
         parts = parts[:1]
         done = f"cut there: kept the first part, {len(parts[0]['wrench'].stamps)} of {len(wrench.stamps)} wrench samples"
-    else:
+    elif found > 1:
         done = f"split into {found} demonstrations"
+    else:  # the other parts hold no wrench sample (only a motion stream's clock stepped)
+        done = f"only one part holds wrench samples: kept it, {len(parts[0]['wrench'].stamps)} of {len(wrench.stamps)}"
     dropped = len(wrench.stamps) - sum(len(p["wrench"].stamps) for p in parts)
     if dropped and on_gap != "cut":
         done += f" ({dropped} wrench sample(s) inside the gaps or in parts of one sample dropped)"
