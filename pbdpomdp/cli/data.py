@@ -6,11 +6,12 @@
   ``index.json`` (ros1/ros2), or one DemoSet file ``DIR/teachers.npz`` (npz). ``--jobs`` (or
   ``--workers``) worker processes run the simulation and write the bags.
 * ``pbdpomdp import BAG_OR_DIR... --out FILE.npz [--wrench-topic T] [--pose-topic T] [--twist-topic T]
-  [--socket A|B|C] [--workers N] ...`` imports bags (files, ROS 2 bag directories, or directories of
-  bags), on ``--workers`` processes, and writes a DemoSet with beliefs recomputed by a point-mass
-  filter. A bad bag is reported with its name and the others are still imported; the exit code is 0
-  when every bag was imported, 1 when some failed (the others are written unless ``--strict``), 2
-  when none could be.
+  [--socket A|B|C] [--on-gap split|cut|error] [--workers N] ...`` imports bags (files, ROS 2 bag
+  directories, or directories of bags), on ``--workers`` processes, and writes a DemoSet with
+  beliefs recomputed by a point-mass filter. A bag whose clock jumps forward (a paused recording)
+  gives one demonstration per part, or its first part, or an error (``--on-gap``). A bad bag is
+  reported with its name and the others are still imported; the exit code is 0 when every bag was
+  imported, 1 when some failed (the others are written unless ``--strict``), 2 when none could be.
 """
 from __future__ import annotations
 
@@ -59,6 +60,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     imp.add_argument("--rotate-wrench", action="store_true", help="the wrench is in the sensor frame: rotate it by the pose")
     imp.add_argument("--differentiate", action="store_true", help="ignore twists, differentiate the poses")
     imp.add_argument("--truncate", action="store_true", help="cut a trial to its motion stream if that stops early")
+    imp.add_argument("--on-gap", choices=("split", "cut", "error"), default="split",
+                     help="at a gap in time (a paused recording, a clock jump forward > 10 periods and 0.5 s): "
+                          "split the trial there (default), keep its first part, or refuse the bag")
     imp.add_argument("--no-beliefs", action="store_true", help="do not compute beliefs")
     imp.add_argument("--active-threshold", type=float, default=None, metavar="TAU",
                      help="PMF active-region threshold (default 1e-13, ~6x faster, same beliefs; 0: whole grid)")
@@ -155,6 +159,7 @@ def _options(args: argparse.Namespace):
         "rotate_wrench": args.rotate_wrench,
         "differentiate": args.differentiate,
         "truncate": args.truncate,
+        "on_gap": args.on_gap,
     }
     if args.wrench_topic is not None:
         fields["wrench_topic"] = args.wrench_topic
