@@ -47,12 +47,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from pbdpomdp.estimation import ACTIVE_THRESHOLD, PointMassFilter
     from pbdpomdp.io.rosbag import ImportOptions, export_bags, import_bags
     from pbdpomdp.protocol import run_protocol
     from pbdpomdp.studies import exp1
     from pbdpomdp.studies.common.runner import Runner
-    from pbdpomdp.studies.common.search import RolloutSettings, learn_gmm_qem, search_grid
+    from pbdpomdp.studies.common.search import RolloutSettings, learn_gmm_qem, search_filter, search_grid
     from pbdpomdp.world import World
 
     out: Path = args.out
@@ -80,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
         imported = import_bags([bags], ImportOptions(), progress=bar.update, n_jobs=args.workers)
     imported.raise_if_failed()
     socket_a = imported.demos.select(socket="A")
-    pmf = PointMassFilter(World.default("A"), search_grid(), active_threshold=ACTIVE_THRESHOLD)
+    pmf = search_filter(World.default("A"), search_grid())  # the studies' filter (belief model defaults)
     socket_a = socket_a.with_beliefs(pmf, n_jobs=args.workers)
     socket_a.save(out / "socket_a_demonstrations.npz")
 

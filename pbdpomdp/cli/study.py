@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     base = args.out if args.out is not None else Path("pbdpomdp-study-all")
     findings, links = [], []
-    for name in registry.names():
+    for name in registry.all_names():
         results, files = run_study(name, quick=args.quick, runs=args.runs, workers=args.workers,
                                    scheduler=args.scheduler, out=base / name)
         found = getattr(results, "findings", None)
@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     from pbdpomdp.studies.common.report import write_report
 
     report = write_report(base, "All studies", [("Studies", "\n".join(links))], [],
-                          {"studies": list(registry.names()), "quick": args.quick, "runs": args.runs}, 0, findings)
+                          {"studies": list(registry.all_names()), "quick": args.quick, "runs": args.runs}, 0, findings)
     print(f"all: report {report}")
     return 0
 

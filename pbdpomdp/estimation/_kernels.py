@@ -100,13 +100,35 @@ def expand_bbox_numpy(bbox, shape, pad):
     return np.stack([lo, hi], axis=1).ravel()
 
 
-def blocked_neighbours(free, di, dj, dk):
-    """(nx, ny, nz) uint8: 1 where the cell c + (di, dj, dk) is solid or off the grid (set-up, NumPy)."""
-    padded = np.zeros(tuple(n + 2 for n in free.shape), dtype=bool)
+def blocked_neighbours(free, di, dj, dk, off_grid_blocks=True):
+    """(nx, ny, nz) uint8: 1 where the cell c + (di, dj, dk) is solid, or off the grid unless
+    ``off_grid_blocks`` is False (an open border: mass moved across it leaves the grid) (set-up, NumPy)."""
+    padded = np.full(tuple(n + 2 for n in free.shape), not off_grid_blocks, dtype=bool)
     padded[1:-1, 1:-1, 1:-1] = free
     nx, ny, nz = free.shape
     target = padded[1 + di:1 + di + nx, 1 + dj:1 + dj + ny, 1 + dk:1 + dk + nz]
     return np.ascontiguousarray(~target).astype(np.uint8)
+
+
+@njit(cache=True)
+def border_mass(pdf, bbox, axis, side):
+    """Mass in the grid's border plane ``side`` (0: index 0, 1: the last) of ``axis``, within ``bbox``
+    (0 when the box does not reach that border)."""
+    n = pdf.shape[axis]
+    plane = 0 if side == 0 else n - 1
+    if not (bbox[2 * axis] <= plane < bbox[2 * axis + 1]):
+        return 0.0
+    lo = np.empty(3, dtype=np.int64)
+    hi = np.empty(3, dtype=np.int64)
+    for a in range(3):
+        lo[a], hi[a] = bbox[2 * a], bbox[2 * a + 1]
+    lo[axis], hi[axis] = plane, plane + 1
+    total = 0.0
+    for i in range(lo[0], hi[0]):
+        for j in range(lo[1], hi[1]):
+            for k in range(lo[2], hi[2]):
+                total += pdf[i, j, k]
+    return total
 
 
 # ---------------------------------------------------------------------------------------------

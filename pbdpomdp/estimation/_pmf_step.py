@@ -15,10 +15,14 @@ NumPy twins of :mod:`pbdpomdp.estimation._kernels`, for the tests.
     scal    (N_SCAL,) float64         PENDING (cells², per axis), TRAVEL (m since the last applied
                                       reading), TOTAL and EXPLAINED (of the last multiplication),
                                       LAST_DROPPED, DROPPED (mass cropped), LOG_EVIDENCE
-    flags   (N_FLAGS,) int64          WHICH, LAST_FEATURE (−1: none), CACHE_VALID, CHANGED
+    flags   (N_FLAGS,) int64          WHICH, LAST_FEATURE (−1: none), CACHE_VALID, CHANGED,
+                                      MODE_VALID (the sticky mode was drawn), SENSED (a contact was read)
     cache   (N_CACHE,) float64        the belief of the masses at zero offset: MAP position (3, m),
                                       mean (3, m), covariance (9, m², row-major), the coefficients of
-                                      det(Σ + v I) (3), the exact entropy (nats)
+                                      det(Σ + v I) (3), the exact entropy (nats), the peak cell mass
+    mode    (3,) int64                the sticky mode's cell (MODE_STICKY), carried with the mass
+    rng     (1,) uint64               the state of the filter's own generator (splitmix64), seeded at
+                                      reset from the generator given to it: the sticky mode's draws
 
 ``model`` — read-only: ``free`` (nx, ny, nz) bool, ``blocked`` (3, 2, nx, ny, nz) uint8, ``n_blocked``
 (nx, ny, nz) uint8 (the :class:`~pbdpomdp.estimation.models.GridLikelihood` tables), ``tables`` (32, nx,
@@ -28,7 +32,19 @@ anchoring).
 
 ``params`` (N_PARAMS,) float64: RES (m), NOISE_BATCH (cells²), MEASUREMENT_LENGTH (m), EXPLAIN_LEVEL,
 RECOVER_THRESHOLD, ACTIVE_THRESHOLD, MAP_RTOL, EXACT (1: exact grid entropy), LOG_CELL_VOLUME,
-LOG_MISS5 (log of the evidence floor of a recovered reading).
+LOG_MISS5 (log of the evidence floor of a recovered reading), MODE_RULE (MODE_CENTROID, MODE_ARGMAX,
+MODE_STICKY), STICKY_KEEP (the sticky mode is kept while its cell holds at least this fraction of the
+peak), CONV_VARIANCE (m² per axis; 0: off) and CONV_EVERY (m) of the convolution noise model, OPEN_BORDER
+(1: mass moved across the grid's border leaves it; the model's tables are then the open ones).
+
+**Mode rules** (the most likely state x̂ of b = [x̂, H]): MODE_CENTROID — the peak cell, ties broken
+toward the tied set's centroid (a flat belief's centre); MODE_ARGMAX — the first peak cell in C order;
+MODE_STICKY — the authors' rule (``peg_filter/src/belief_features/mode_feature.cpp``,
+``ModeBeliefCompress::arg_max_x``; MATLAB ``argmax_x_bel``): a mode drawn at random, carried with the
+mass, kept while its cell holds at least STICKY_KEEP (0.8) of the peak, else drawn again. A draw picks a
+cell with probability proportional to its mass among the cells holding at least STICKY_KEEP of the peak
+(a flat belief: uniformly over it, as ``argmax_x_bel`` picks a random point when all weights are equal; a
+peaked one: at or next to the peak, as the C++ takes the maximum).
 """
 from __future__ import annotations
 
@@ -41,14 +57,17 @@ from pbdpomdp import _world_kernels as W
 from pbdpomdp.estimation import _kernels as K
 
 # scal
-PENDING, TRAVEL, TOTAL, EXPLAINED, LAST_DROPPED, DROPPED, LOG_EVIDENCE, N_SCAL = range(8)
+(PENDING, TRAVEL, TOTAL, EXPLAINED, LAST_DROPPED, DROPPED, LOG_EVIDENCE, LEFT, CONV_X, CONV_Y, CONV_Z,
+ N_SCAL) = range(12)
 # flags
-WHICH, LAST_FEATURE, CACHE_VALID, CHANGED, N_FLAGS = range(5)
+WHICH, LAST_FEATURE, CACHE_VALID, CHANGED, MODE_VALID, SENSED, N_FLAGS = range(7)
 # cache
-C_MAP, C_MEAN, C_COV, C_COEF, C_EXACT, N_CACHE = 0, 3, 6, 15, 18, 19
+C_MAP, C_MEAN, C_COV, C_COEF, C_EXACT, C_PEAK, N_CACHE = 0, 3, 6, 15, 18, 19, 20
 # params
 (RES, NOISE_BATCH, MEASUREMENT_LENGTH, EXPLAIN_LEVEL, RECOVER_THRESHOLD, ACTIVE_THRESHOLD, MAP_RTOL, EXACT,
- LOG_CELL_VOLUME, LOG_MISS5, N_PARAMS) = range(11)
+ LOG_CELL_VOLUME, LOG_MISS5, MODE_RULE, STICKY_KEEP, CONV_VARIANCE, CONV_EVERY, OPEN_BORDER, N_PARAMS) = range(16)
+MODE_CENTROID, MODE_ARGMAX, MODE_STICKY = 0, 1, 2
+MODE_RULES = ("centroid", "argmax", "sticky")
 # update() results
 SKIPPED, APPLIED, UNEXPLAINED, NEED_TABLE = 0, 1, 2, 3
 # belief() results
@@ -60,6 +79,59 @@ LOG_2PIE_3 = float(3.0 * np.log(2.0 * np.pi * np.e))
 #: Contact bits -> (bit, axis, side of the obstacle): the plug is pressed against a face on that side.
 CONTACT_SIDES = ((1, 0, -1), (2, 1, 1), (4, 1, -1), (8, 2, 1), (16, 2, -1))
 _ANCHOR_BISECTIONS = 24
+
+
+# -- the filter's generator and the mode's draw ---------------------------------------------------
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX2 = np.uint64(0x94D049BB133111EB)
+
+
+@njit(cache=True)
+def uniform(rng):
+    """The next uniform in [0, 1) of the splitmix64 generator whose state is ``rng[0]`` (advanced)."""
+    rng[0] += _GOLDEN
+    z = rng[0]
+    z = (z ^ (z >> np.uint64(30))) * _MIX1
+    z = (z ^ (z >> np.uint64(27))) * _MIX2
+    z = z ^ (z >> np.uint64(31))
+    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True)
+def draw_cell(pdf, bbox, level, u, out):
+    """The cell (into ``out`` (3,)) at which the cumulative mass of the cells holding at least ``level``,
+    in C order over ``bbox``, passes ``u`` (in [0, 1)) times their total: a draw proportional to mass."""
+    total = 0.0
+    for i in range(bbox[0], bbox[1]):
+        for j in range(bbox[2], bbox[3]):
+            for k in range(bbox[4], bbox[5]):
+                p = pdf[i, j, k]
+                if p >= level and p > 0.0:
+                    total += p
+    target = u * total
+    acc = 0.0
+    for i in range(bbox[0], bbox[1]):
+        for j in range(bbox[2], bbox[3]):
+            for k in range(bbox[4], bbox[5]):
+                p = pdf[i, j, k]
+                if p >= level and p > 0.0:
+                    acc += p
+                    out[0], out[1], out[2] = i, j, k
+                    if acc > target:
+                        return
+
+
+@njit(cache=True)
+def first_argmax(pdf, bbox, out):
+    """The first cell (C order) of ``bbox`` holding the peak mass, into ``out`` (3,)."""
+    peak = -1.0
+    for i in range(bbox[0], bbox[1]):
+        for j in range(bbox[2], bbox[3]):
+            for k in range(bbox[4], bbox[5]):
+                if pdf[i, j, k] > peak:
+                    peak = pdf[i, j, k]
+                    out[0], out[1], out[2] = i, j, k
 
 
 # -- helpers ------------------------------------------------------------------------------------
@@ -87,14 +159,20 @@ def shift(state, model, params, axis, sign):
 
     When nothing was blocked the density moved rigidly, so a cached belief moves with it.
     """
-    pdfs, bbox, offset, pressed, scal, flags, cache = state
+    pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
     free, blocked = model[0], model[1]
     which = flags[WHICH]
     step = np.zeros(3, dtype=np.int64)
     step[axis] = sign
     valid = flags[CACHE_VALID]
-    held = K.shift_blocked(pdfs[which], pdfs[1 - which], free, blocked[axis, 1 if sign > 0 else 0],
-                           step[0], step[1], step[2], bbox)
+    table = blocked[axis, 1 if sign > 0 else 0]
+    if params[OPEN_BORDER] != 0.0:  # the mass in the border plane the shift crosses leaves the grid
+        scal[LEFT] += K.border_mass(pdfs[which], bbox, axis, 1 if sign > 0 else 0)
+    if flags[MODE_VALID]:  # the sticky mode moves with its cell's mass
+        target = mode[axis] + sign
+        if table[mode[0], mode[1], mode[2]] == 0 and 0 <= target < pdfs.shape[axis + 1]:
+            mode[axis] = target
+    held = K.shift_blocked(pdfs[which], pdfs[1 - which], free, table, step[0], step[1], step[2], bbox)
     _changed(flags, pressed)
     flags[WHICH] = 1 - which
     _grow(bbox, _shape(pdfs), params)
@@ -108,13 +186,17 @@ def shift(state, model, params, axis, sign):
 @njit(cache=True)
 def diffuse(state, model, params, variance):
     """Isotropic diffusion of ``variance`` cells² per axis as 7-point passes, blocked by solids."""
-    pdfs, bbox, offset, pressed, scal, flags, cache = state
+    pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
     _changed(flags, pressed)
     passes = int(math.ceil(variance / MAX_PASS_VARIANCE))
     a = variance / (2.0 * passes)
     shape = _shape(pdfs)
     for _ in range(passes):
         which = flags[WHICH]
+        if params[OPEN_BORDER] != 0.0:  # a fraction a of each border cell's mass leaves per open face
+            for axis in range(3):
+                for side in range(2):
+                    scal[LEFT] += a * K.border_mass(pdfs[which], bbox, axis, side)
         K.diffuse_blocked(pdfs[which], pdfs[1 - which], model[0], model[2], a, bbox)
         flags[WHICH] = 1 - which
         _grow(bbox, shape, params)
@@ -128,13 +210,24 @@ def predict(state, model, params, dx, dy, dz, variance):
     The displacement is added to the sub-cell offset exactly; whole cells are carried as shifts
     (mass stopped by a surface stays at it); the noise is pending until it reaches NOISE_BATCH.
     """
-    pdfs, bbox, offset, pressed, scal, flags, cache = state
+    pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
     res = params[RES]
+    left = scal[LEFT]
     offset[0] += dx / res
     offset[1] += dy / res
     offset[2] += dz / res
     scal[TRAVEL] += math.sqrt(dx * dx + dy * dy + dz * dz)
     scal[PENDING] += variance / (res * res)
+    if params[CONV_VARIANCE] > 0.0:
+        # The authors' motion noise: a fixed-variance kernel after the first contact, every CONV_EVERY
+        # metres of travel (point_mass_filter.cpp, motion_update).
+        scal[CONV_X] += dx
+        scal[CONV_Y] += dy
+        scal[CONV_Z] += dz
+        cx, cy, cz = scal[CONV_X], scal[CONV_Y], scal[CONV_Z]
+        if flags[SENSED] and math.sqrt(cx * cx + cy * cy + cz * cz) >= params[CONV_EVERY]:
+            scal[PENDING] += params[CONV_VARIANCE] / (res * res)
+            scal[CONV_X], scal[CONV_Y], scal[CONV_Z] = 0.0, 0.0, 0.0
     for axis in range(3):
         for sign in (1, -1):
             side = 1 if sign > 0 else 0
@@ -150,9 +243,13 @@ def predict(state, model, params, dx, dy, dz, variance):
     if pending > 0 and pending >= params[NOISE_BATCH]:
         diffuse(state, model, params, pending)
         scal[PENDING] = 0.0
+    lost = scal[LEFT] - left
+    if lost > 0.0:  # mass left the grid: the rest renormalised (the masses sum to 1 after each step)
+        scal[TOTAL] = 1.0 - lost
+        normalise(state, model, params, 0)
 
 
-# -- update ------------------------------------------------------------------------------------
+# -- update --------------------------------------------------------------------------------------
 @njit(cache=True)
 def update(state, model, params, feature):
     """Measurement update with the feature code ``feature`` (0..31).
@@ -163,7 +260,7 @@ def update(state, model, params, feature):
     explains it: the pdf holds the product, and the caller recovers, sets scal[TOTAL] and calls
     :func:`normalise`).
     """
-    pdfs, bbox, offset, pressed, scal, flags, cache = state
+    pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
     if feature == flags[LAST_FEATURE] and scal[TRAVEL] < params[MEASUREMENT_LENGTH]:
         scal[LOG_EVIDENCE] = 0.0
         return SKIPPED
@@ -172,6 +269,8 @@ def update(state, model, params, feature):
         return NEED_TABLE
     flags[CHANGED] = 1 if feature != flags[LAST_FEATURE] else 0
     flags[LAST_FEATURE] = feature
+    if feature != 0:
+        flags[SENSED] = 1
     scal[TRAVEL] = 0.0
     total, explained = K.multiply_total(pdfs[flags[WHICH]], tables[feature], params[EXPLAIN_LEVEL], bbox)
     scal[TOTAL], scal[EXPLAINED] = total, explained
@@ -187,7 +286,7 @@ def update(state, model, params, feature):
 def normalise(state, model, params, feature):
     """Scale the pdf by 1 / scal[TOTAL] (cropping it with an active region), then anchor the offset on
     the surfaces a changed contact ``feature`` presses against."""
-    pdfs, bbox, offset, pressed, scal, flags, cache = state
+    pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
     _changed(flags, pressed)
     which = flags[WHICH]
     crop = params[ACTIVE_THRESHOLD] > 0
@@ -217,7 +316,7 @@ def anchor(state, model, params, feature):
     along each pressed normal, where the surface cuts the most likely cell (bisection on the world's
     free space from the cell's centre — or its far face when the centre is inside the solid — to one
     cell beyond it)."""
-    pdfs, bbox, offset, pressed, scal, flags, cache = state
+    pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
     res = params[RES]
     index = K.map_index(pdfs[flags[WHICH]], bbox, 1e-9)
     lower = model[5]
@@ -260,15 +359,27 @@ def compress_cache(state, model, params):
     """The belief of the masses at zero offset into ``cache`` (§4.3): MAP cell centre, mean, covariance
     of the piecewise-constant density (cell centres' covariance + res²/12 per axis), det(Σ + v I)'s
     coefficients and the exact entropy. BELIEF_OK, NO_MASS or NOT_POSITIVE_DEFINITE."""
-    pdfs, bbox, offset, pressed, scal, flags, cache = state
+    pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
     res = params[RES]
     exact = params[EXACT] != 0.0
-    total, mean, cov, plogp, _, index = K.compress_stats(pdfs[flags[WHICH]], bbox, model[5], res, exact,
-                                                         params[MAP_RTOL])
+    total, mean, cov, plogp, peak, index = K.compress_stats(pdfs[flags[WHICH]], bbox, model[5], res, exact,
+                                                            params[MAP_RTOL])
     if not (math.isfinite(total) and total > 0):
         return NO_MASS
     spread = res * res / 12.0
     lower = model[5]
+    pdf = pdfs[flags[WHICH]]
+    rule = params[MODE_RULE]
+    if rule == MODE_ARGMAX:
+        first_argmax(pdf, bbox, index)
+    elif rule == MODE_STICKY:
+        keep = params[STICKY_KEEP] * peak
+        if not (flags[MODE_VALID] and pdf[mode[0], mode[1], mode[2]] >= keep):
+            draw_cell(pdf, bbox, keep, uniform(rng), mode)
+            flags[MODE_VALID] = 1
+        for a in range(3):
+            index[a] = mode[a]
+    cache[C_PEAK] = peak
     for a in range(3):
         cache[C_MAP + a] = lower[a] + (index[a] + 0.5) * res
         cache[C_MEAN + a] = mean[a]
@@ -295,7 +406,7 @@ def belief(state, model, params, out):
     x, y, z (m), H (nats), then the displacement ox, oy, oz (m) and the pending variance (m² per axis)
     it includes. The Gaussian H is ½(3 ln 2πe + ln det(Σ + v I)); the exact one ignores pending noise.
     BELIEF_OK, NO_MASS or NOT_POSITIVE_DEFINITE."""
-    pdfs, bbox, offset, pressed, scal, flags, cache = state
+    pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
     if not flags[CACHE_VALID]:
         status = compress_cache(state, model, params)
         if status != BELIEF_OK:
@@ -355,6 +466,29 @@ def replay(state, model, params, noise_per_metre, velocity, dt, features, out, c
 
 
 # -- NumPy twins (tests) ---------------------------------------------------------------------------
+_MASK64 = (1 << 64) - 1
+
+
+def uniform_numpy(rng):
+    """Twin of :func:`uniform` in Python integers."""
+    z = (int(rng[0]) + 0x9E3779B97F4A7C15) & _MASK64
+    rng[0] = np.uint64(z)
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK64
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK64
+    z ^= z >> 31
+    return (z >> 11) / 9007199254740992.0
+
+
+def draw_cell_numpy(pdf, bbox, level, u, out):
+    """Twin of :func:`draw_cell` (a cumulative sum over the eligible cells in C order)."""
+    view = pdf[bbox[0]:bbox[1], bbox[2]:bbox[3], bbox[4]:bbox[5]]
+    eligible = np.argwhere((view >= level) & (view > 0.0))
+    mass = view[tuple(eligible.T)]
+    cumulative = np.cumsum(mass)
+    chosen = min(int(np.searchsorted(cumulative, u * mass.sum(), side="right")), len(mass) - 1)
+    out[:] = eligible[chosen] + np.asarray(bbox)[0::2]
+
+
 def _changed_numpy(flags, pressed):
     flags[CACHE_VALID] = 0
     pressed[...] = False
@@ -362,13 +496,21 @@ def _changed_numpy(flags, pressed):
 
 def shift_numpy(state, model, params, axis, sign):
     """NumPy twin of :func:`shift`."""
-    pdfs, bbox, offset, pressed, scal, flags, cache = state
+    pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
     which = int(flags[WHICH])
     step = [0, 0, 0]
     step[axis] = sign
     valid = flags[CACHE_VALID]
-    held = K.shift_blocked_numpy(pdfs[which], pdfs[1 - which], model[0], model[1][axis, 1 if sign > 0 else 0],
-                                 *step, bbox)
+    table = model[1][axis, 1 if sign > 0 else 0]
+    if params[OPEN_BORDER]:
+        plane = [slice(bbox[2 * a], bbox[2 * a + 1]) for a in range(3)]
+        edge = pdfs.shape[axis + 1] - 1 if sign > 0 else 0
+        if bbox[2 * axis] <= edge < bbox[2 * axis + 1]:
+            plane[axis] = slice(edge, edge + 1)
+            scal[LEFT] += float(pdfs[which][tuple(plane)].sum())
+    if flags[MODE_VALID] and table[tuple(mode)] == 0 and 0 <= mode[axis] + sign < pdfs.shape[axis + 1]:
+        mode[axis] += sign
+    held = K.shift_blocked_numpy(pdfs[which], pdfs[1 - which], model[0], table, *step, bbox)
     _changed_numpy(flags, pressed)
     flags[WHICH] = 1 - which
     if params[ACTIVE_THRESHOLD] > 0:
@@ -382,11 +524,17 @@ def shift_numpy(state, model, params, axis, sign):
 
 def predict_numpy(state, model, params, dx, dy, dz, variance):
     """NumPy twin of :func:`predict`."""
-    pdfs, bbox, offset, pressed, scal, flags, cache = state
+    pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
     res = params[RES]
+    left = scal[LEFT]
     offset += np.array([dx, dy, dz]) / res
     scal[TRAVEL] += float(np.linalg.norm([dx, dy, dz]))
     scal[PENDING] += variance / res**2
+    if params[CONV_VARIANCE] > 0:
+        scal[CONV_X:CONV_Z + 1] += (dx, dy, dz)
+        if flags[SENSED] and np.linalg.norm(scal[CONV_X:CONV_Z + 1]) >= params[CONV_EVERY]:
+            scal[PENDING] += params[CONV_VARIANCE] / res**2
+            scal[CONV_X:CONV_Z + 1] = 0.0
     for axis in range(3):
         for sign in (1, -1):
             side = 1 if sign > 0 else 0
@@ -402,30 +550,23 @@ def predict_numpy(state, model, params, dx, dy, dz, variance):
         passes = int(np.ceil(pending / MAX_PASS_VARIANCE))
         for _ in range(passes):
             which = int(flags[WHICH])
+            if params[OPEN_BORDER]:
+                for axis in range(3):
+                    for side in range(2):
+                        scal[LEFT] += pending / (2 * passes) * float(K.border_mass(pdfs[which], bbox, axis, side))
             K.diffuse_blocked_numpy(pdfs[which], pdfs[1 - which], model[0], model[2], pending / (2 * passes), bbox)
             flags[WHICH] = 1 - which
             if params[ACTIVE_THRESHOLD] > 0:
                 bbox[:] = K.expand_bbox_numpy(bbox, np.array(pdfs.shape[1:]), 1)
         scal[PENDING] = 0.0
+    lost = scal[LEFT] - left
+    if lost > 0.0:
+        _rescale_numpy(state, params, 1.0 - lost)
 
 
-def update_numpy(state, model, params, feature):
-    """NumPy twin of :func:`update` (and of :func:`normalise` and :func:`anchor` after it)."""
-    pdfs, bbox, offset, pressed, scal, flags, cache = state
-    if feature == flags[LAST_FEATURE] and scal[TRAVEL] < params[MEASUREMENT_LENGTH]:
-        scal[LOG_EVIDENCE] = 0.0
-        return SKIPPED
-    if not model[4][feature]:
-        return NEED_TABLE
-    flags[CHANGED] = int(feature != flags[LAST_FEATURE])
-    flags[LAST_FEATURE] = feature
-    scal[TRAVEL] = 0.0
-    total, explained = K.multiply_total_numpy(pdfs[int(flags[WHICH])], model[3][feature], params[EXPLAIN_LEVEL], bbox)
-    scal[TOTAL], scal[EXPLAINED] = total, explained
-    if explained < params[RECOVER_THRESHOLD]:
-        scal[LOG_EVIDENCE] = max(np.log(explained) if explained > 0 else -np.inf, params[LOG_MISS5])
-        return UNEXPLAINED
-    scal[LOG_EVIDENCE] = np.log(total)
+def _rescale_numpy(state, params, total):
+    """The twin of :func:`normalise` without a feature: scale by 1 / total, crop, both buffers zero outside."""
+    pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
     _changed_numpy(flags, pressed)
     which = int(flags[WHICH])
     crop = params[ACTIVE_THRESHOLD] > 0
@@ -436,8 +577,31 @@ def update_numpy(state, model, params, feature):
         outside[new[0]:new[1], new[2]:new[3], new[4]:new[5]] = False
         pdfs[1 - which][outside] = 0.0
     bbox[:] = new
+    scal[TOTAL] = total
     scal[LAST_DROPPED] = dropped
     scal[DROPPED] += dropped
+
+
+def update_numpy(state, model, params, feature):
+    """NumPy twin of :func:`update` (and of :func:`normalise` and :func:`anchor` after it)."""
+    pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
+    if feature == flags[LAST_FEATURE] and scal[TRAVEL] < params[MEASUREMENT_LENGTH]:
+        scal[LOG_EVIDENCE] = 0.0
+        return SKIPPED
+    if not model[4][feature]:
+        return NEED_TABLE
+    flags[CHANGED] = int(feature != flags[LAST_FEATURE])
+    flags[LAST_FEATURE] = feature
+    if feature != 0:
+        flags[SENSED] = 1
+    scal[TRAVEL] = 0.0
+    total, explained = K.multiply_total_numpy(pdfs[int(flags[WHICH])], model[3][feature], params[EXPLAIN_LEVEL], bbox)
+    scal[TOTAL], scal[EXPLAINED] = total, explained
+    if explained < params[RECOVER_THRESHOLD]:
+        scal[LOG_EVIDENCE] = max(np.log(explained) if explained > 0 else -np.inf, params[LOG_MISS5])
+        return UNEXPLAINED
+    scal[LOG_EVIDENCE] = np.log(total)
+    _rescale_numpy(state, params, total)
     if flags[CHANGED] and feature:
         anchor_numpy(state, model, params, feature)
     return APPLIED
@@ -445,7 +609,7 @@ def update_numpy(state, model, params, feature):
 
 def anchor_numpy(state, model, params, feature):
     """NumPy twin of :func:`anchor` (bisection on :func:`~pbdpomdp._world_kernels.free_mask_numpy`)."""
-    pdfs, bbox, offset, pressed, scal, flags, cache = state
+    pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
     res = params[RES]
     centre = model[5] + (K.map_index_numpy(pdfs[int(flags[WHICH])], bbox, 1e-9) + 0.5) * res
 
@@ -470,15 +634,27 @@ def anchor_numpy(state, model, params, feature):
 
 def belief_numpy(state, model, params, out):
     """NumPy twin of :func:`belief` (and of :func:`compress_cache`), with slogdet for the entropy."""
-    pdfs, bbox, offset, pressed, scal, flags, cache = state
+    pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
     res = params[RES]
     if not flags[CACHE_VALID]:
         exact = params[EXACT] != 0.0
-        total, mean, cov, plogp, _, index = K.compress_stats_numpy(pdfs[int(flags[WHICH])], bbox, model[5], res,
-                                                                   exact, params[MAP_RTOL])
+        pdf = pdfs[int(flags[WHICH])]
+        total, mean, cov, plogp, peak, index = K.compress_stats_numpy(pdf, bbox, model[5], res, exact,
+                                                                      params[MAP_RTOL])
         if not (np.isfinite(total) and total > 0):
             return NO_MASS
-        cache[C_MAP:C_MAP + 3] = model[5] + (np.asarray(index) + 0.5) * res
+        index = np.array(index)
+        view = pdf[bbox[0]:bbox[1], bbox[2]:bbox[3], bbox[4]:bbox[5]]
+        if params[MODE_RULE] == MODE_ARGMAX:
+            index = np.array(np.unravel_index(int(np.argmax(view)), view.shape)) + np.asarray(bbox)[0::2]
+        elif params[MODE_RULE] == MODE_STICKY:
+            keep = params[STICKY_KEEP] * peak
+            if not (flags[MODE_VALID] and pdf[tuple(mode)] >= keep):
+                draw_cell_numpy(pdf, bbox, keep, uniform_numpy(rng), mode)
+                flags[MODE_VALID] = 1
+            index = mode.copy()
+        cache[C_PEAK] = peak
+        cache[C_MAP:C_MAP + 3] = model[5] + (index + 0.5) * res
         cache[C_MEAN:C_MEAN + 3] = mean
         sigma = cov + res**2 / 12.0 * np.eye(3)
         cache[C_COV:C_COV + 9] = sigma.ravel()

@@ -54,6 +54,32 @@ class MotionModel:
 
 
 @dataclass(frozen=True)
+class ConvolutionMotionModel:
+    """The authors' motion noise (their C++ point-mass filter, ``point_mass_filter.cpp``, ``motion_update``):
+    no noise until the first contact; after it, every ``every`` metres of travel the density is convolved
+    with a Gaussian of fixed per-axis ``kernel_variance`` (m²).
+
+    The default 6e-5 m² (sd 7.7 mm) every 3 cm is about 20 times our :class:`MotionModel`'s q = 1e-4
+    m²/m over the same 3 cm, as their kernel (``vel_conv_alpha`` = 0.01, up to 11 cells of 2.5 mm) gives
+    at the teachers' speeds: an ablation option of the point-mass filter (its kernels apply it).
+    Filters without a kernel for it (the particle filter) see no motion noise from it.
+    """
+
+    kernel_variance: float = 6e-5
+    every: float = 0.03
+
+    def __post_init__(self) -> None:
+        for name in ("kernel_variance", "every"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be positive and finite, got {value}")
+
+    def variance(self, displacement: np.ndarray) -> float:
+        """Per-step variance (m²): none; the convolution is applied by the point-mass filter's kernel."""
+        return 0.0
+
+
+@dataclass(frozen=True)
 class ContactLikelihood:
     """p(ỹ | x) from the world's geometry.
 
@@ -116,6 +142,8 @@ class GridLikelihood:
         ``blocked[axis, 0]`` likewise along −axis (for the motion model's blocking).
     n_blocked : (nx, ny, nz) uint8 array, read-only
         Number of each cell's six neighbours that are not free or off the grid.
+    blocked_open, n_blocked_open : the same arrays for an open border (a neighbour off the grid does not
+        block: mass moved across the grid's border leaves it).
     """
 
     _CACHE_BYTES = 400e6  # cached (feature, shift) tables: 64 at 1 cm (2.3 MB each), 21 at 5 mm
@@ -135,6 +163,13 @@ class GridLikelihood:
         self.blocked.setflags(write=False)
         self.n_blocked = np.ascontiguousarray(self.blocked.sum(axis=(0, 1), dtype=np.uint8))
         self.n_blocked.setflags(write=False)
+        # The same with an open border: a neighbour off the grid does not block (the mass leaves).
+        self.blocked_open = np.stack([
+            np.stack([_blocked(self.free, axis, -1, False), _blocked(self.free, axis, +1, False)]) for axis in range(3)
+        ])
+        self.blocked_open.setflags(write=False)
+        self.n_blocked_open = np.ascontiguousarray(self.blocked_open.sum(axis=(0, 1), dtype=np.uint8))
+        self.n_blocked_open.setflags(write=False)
         self._cache: dict[tuple[int, tuple[int, int, int]], np.ndarray] = {}
         self._max_tables = int(min(64, max(4, self._CACHE_BYTES // (8 * grid.size))))
 
@@ -205,10 +240,10 @@ def _lattice(world: World, half: Grid, band: float) -> tuple[np.ndarray, np.ndar
     return codes, fits
 
 
-def _blocked(free: np.ndarray, axis: int, sign: int) -> np.ndarray:
+def _blocked(free: np.ndarray, axis: int, sign: int, off_grid_blocks: bool = True) -> np.ndarray:
     step = [0, 0, 0]
     step[axis] = sign
-    return blocked_neighbours(free, *step)
+    return blocked_neighbours(free, *step, off_grid_blocks)
 
 
 @functools.lru_cache(maxsize=8)

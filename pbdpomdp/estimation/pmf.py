@@ -26,6 +26,19 @@ the whole density. Recursion, per measured velocity ẋ_t and feature ỹ_t:
   When no cell holding mass explains ỹ (their prior mass is below ``recover_threshold``), the filter
   recovers: it widens the density by diffusion (``recovery_std``, doubling) until 1 % of the mass
   explains ỹ, else restarts from the cells that explain ỹ; each recovery is logged and counted.
+* the grid's border — open by default (``border="open"``): mass the measured motion carries across it
+  leaves the grid (counted in ``left_mass_``) and the rest is renormalised; a plug at the border of the
+  search world's workspace is stopped and measures no motion, so that mass stood for positions the
+  measurement rules out. ``border="wall"`` (before) kept it at the border, where it piled up (a 6 cm
+  sideways move of the uniform prior left the border column at twice the interior density).
+* compression — b = [x̂, H] with H the entropy of the Gaussian of the density's covariance and x̂ by the
+  ``mode`` rule: "sticky" (default, the authors' ``ModeBeliefCompress``: drawn at random with the
+  filter's own generator, carried with the mass, kept while its cell holds ≥ 0.8 of the peak, else
+  drawn again), "centroid" (the peak cell nearest the tied set's centroid: a flat belief's centre) or
+  "argmax" (the first peak cell). See :mod:`pbdpomdp.estimation._pmf_step`.
+* motion noise — :class:`~pbdpomdp.estimation.models.MotionModel` (q‖ẋ dt‖, above) or the authors'
+  :class:`~pbdpomdp.estimation.models.ConvolutionMotionModel` (a fixed kernel every 3 cm after the
+  first contact), an ablation.
 * optional active region — with ``active_threshold`` τ > 0 the work is limited to the bounding box of
   the cells holding at least τ, and the mass outside it (every such cell holds less than τ) is dropped;
   with τ = 1e-13 at most 2.5e-8 per update on the standard grid. The authors cropped their grid alike.
@@ -43,7 +56,7 @@ from pbdpomdp.estimation import _kernels as K
 from pbdpomdp.estimation import _pmf_step as S
 from pbdpomdp.estimation.base import Belief, Grid, check_dt, check_filter_options, check_feature, check_velocity
 from pbdpomdp.estimation.compress import MAP_RTOL, full_bbox, hpd_mass
-from pbdpomdp.estimation.models import ContactLikelihood, MotionModel
+from pbdpomdp.estimation.models import ContactLikelihood, ConvolutionMotionModel, MotionModel
 from pbdpomdp.kernel_rule import overrides
 from pbdpomdp.world import PLUG_TIPS
 from pbdpomdp.world import Box, World
@@ -103,6 +116,18 @@ class PointMassFilter:
     measurement_length : float, optional
         Travel (metres) after which a repeated feature counts as a new measurement (default: half a
         cell); 0 applies every measurement.
+    mode : {"sticky", "centroid", "argmax"}
+        How the most likely state of the compressed belief is chosen (:mod:`~pbdpomdp.estimation._pmf_step`,
+        "Mode rules"): "sticky" (default) is the authors' rule — drawn at random (the filter's generator,
+        seeded from the one given to :meth:`reset`), carried with the mass, kept while its cell holds at
+        least ``sticky_keep`` of the peak; "centroid" breaks ties toward the tied set's centre (a flat
+        belief's centre: the default before); "argmax" takes the first peak cell.
+    sticky_keep : float
+        The sticky mode's keep fraction (0.8, the authors').
+    border : {"open", "wall"}
+        "open" (default): mass moved across the grid's border leaves the grid (it stood for positions the
+        measured motion rules out), counted in ``left_mass_``; "wall": the border blocks the mass as a
+        surface that cannot be felt would (the default before: mass piled up along it).
     """
 
     def __init__(
@@ -119,6 +144,9 @@ class PointMassFilter:
         recover_threshold: float = 1e-12,
         recovery_std: float = 0.02,
         measurement_length: float | None = None,
+        mode: str = "sticky",
+        sticky_keep: float = 0.8,
+        border: str = "open",
     ) -> None:
         if not isinstance(world, World):
             raise ValueError(f"world must be a World, got {type(world).__name__}")
@@ -126,6 +154,13 @@ class PointMassFilter:
         for name, value in (("active_threshold", active_threshold), ("noise_batch", noise_batch)):
             if not (np.isfinite(value) and 0.0 <= value < 1.0):
                 raise ValueError(f"{name} must be in [0, 1), got {value}")
+        if mode not in S.MODE_RULES:
+            raise ValueError(f"mode must be one of {S.MODE_RULES}, got {mode!r}")
+        if not (isinstance(sticky_keep, (int, float)) and 0.0 < sticky_keep <= 1.0):
+            raise ValueError(f"sticky_keep must be in (0, 1], got {sticky_keep!r}")
+        if border not in ("open", "wall"):
+            raise ValueError(f"border must be 'open' or 'wall', got {border!r}")
+        self.mode, self.sticky_keep, self.border = mode, float(sticky_keep), border
         self.world = world
         self.grid = Grid.standard() if grid is None else grid
         self.motion = MotionModel() if motion is None else motion
@@ -143,7 +178,7 @@ class PointMassFilter:
     def reset(self, prior: Box | np.ndarray, rng: np.random.Generator | None = None) -> None:
         """Start from a uniform density over the free cells of a box, or from a pdf on the grid.
 
-        ``rng`` is accepted for the protocol; the PMF is deterministic.
+        ``rng`` seeds the sticky mode's draws (a fixed seed without one); the rest is deterministic.
         """
         if rng is not None and not isinstance(rng, np.random.Generator):
             raise ValueError(f"rng must be a numpy Generator, got {type(rng).__name__}")
@@ -173,6 +208,10 @@ class PointMassFilter:
         self._scal = np.zeros(S.N_SCAL)
         self._flags = np.zeros(S.N_FLAGS, dtype=np.int64)
         self._cache = np.zeros(S.N_CACHE)
+        self._mode = np.zeros(3, dtype=np.int64)
+        # The sticky mode's draws come from the filter's own generator, seeded from the one given.
+        seed = 0x5EED if rng is None else int(rng.integers(0, 2**63 - 1))
+        self._rng = np.array([seed], dtype=np.uint64)
         self._scal[S.TRAVEL] = np.inf  # distance since the last applied measurement: the first one applies
         self._flags[S.LAST_FEATURE] = -1
         self._scal[S.TOTAL] = 1.0
@@ -192,7 +231,7 @@ class PointMassFilter:
         motion = self.motion
         if type(motion) is MotionModel:
             variance = motion.noise_per_metre * math.sqrt(dx * dx + dy * dy + dz * dz)
-        else:
+        else:  # (the convolution model's noise is applied by the kernel itself)
             variance = float(motion.variance(displacement))
         S.predict(self._state(), self._model(), self.kernel_params(), dx, dy, dz, variance)
 
@@ -286,21 +325,33 @@ class PointMassFilter:
         params[S.EXACT] = 1.0 if self.entropy == "exact" else 0.0
         params[S.LOG_CELL_VOLUME] = math.log(self.grid.cell_volume)
         params[S.LOG_MISS5] = 5.0 * math.log(self.likelihood.miss)
+        params[S.MODE_RULE] = S.MODE_RULES.index(self.mode)
+        params[S.STICKY_KEEP] = self.sticky_keep
+        if type(self.motion) is ConvolutionMotionModel:
+            params[S.CONV_VARIANCE], params[S.CONV_EVERY] = self.motion.kernel_variance, self.motion.every
+        params[S.OPEN_BORDER] = 1.0 if self.border == "open" else 0.0
         return params
 
     def kernel_noise_per_metre(self) -> float | None:
         """q (m²/m) of the motion noise for the step kernels, or None when the motion model has no kernel
         form (then the agent runs the Python loop)."""
+        if type(self.motion) is ConvolutionMotionModel:
+            return 0.0  # no per-metre noise: the kernel convolves every `every` metres after a contact
         return self.motion.noise_per_metre if type(self.motion) is MotionModel else None
 
     def _state(self) -> tuple:
-        return (self._pdfs, self.bbox_, self._offset, self._pressed, self._scal, self._flags, self._cache)
+        return (self._pdfs, self.bbox_, self._offset, self._pressed, self._scal, self._flags, self._cache, self._mode,
+                self._rng)
 
     def _model(self) -> tuple:
         cells = self.cells_
         tables, have = cells.feature_tables()
         lower, upper = self.world._corners("solids")
-        return (cells.free, cells.blocked, cells.n_blocked, tables, have, self.grid.lower, lower, upper, _TIPS)
+        if self.border == "open":
+            blocked, n_blocked = cells.blocked_open, cells.n_blocked_open
+        else:
+            blocked, n_blocked = cells.blocked, cells.n_blocked
+        return (cells.free, blocked, n_blocked, tables, have, self.grid.lower, lower, upper, _TIPS)
 
     def _fill_table(self, feature: int) -> None:
         """Compute (or take from the likelihood's cache) the cell likelihood of ``feature``."""
@@ -330,6 +381,16 @@ class PointMassFilter:
     def dropped_mass_(self) -> float:
         """Mass cropped by the active region since the reset."""
         return float(self._scal[S.DROPPED])
+
+    @property
+    def left_mass_(self) -> float:
+        """Mass moved across the grid's open border since the reset (before renormalisation)."""
+        return float(self._scal[S.LEFT])
+
+    @property
+    def mode_cell_(self) -> np.ndarray | None:
+        """The sticky mode's cell index (3,), or None before it was drawn (or for another mode rule)."""
+        return self._mode.copy() if self._flags[S.MODE_VALID] else None
 
     @property
     def last_dropped_(self) -> float:

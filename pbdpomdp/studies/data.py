@@ -16,15 +16,14 @@ from typing import Any
 
 import numpy as np
 
-from pbdpomdp.estimation import ACTIVE_THRESHOLD, PointMassFilter
 from pbdpomdp.io.dataset import DemoSet, Demonstration
 from pbdpomdp.policy.learn import learn_policy
 from pbdpomdp.studies import exp1
 from pbdpomdp.studies.common.results import SearchResults, SearchStudyConfig
 from pbdpomdp.studies.common.runner import Runner, Task
-from pbdpomdp.studies.common.search import (successes, local_jobs, baseline_policies, distances,
-                                     run_conditions, search_grid, search_rollout, study_learn_config,
-                                     teacher_demonstrations)
+from pbdpomdp.studies.common.search import (baseline_policies, belief_model, distances, local_jobs, run_conditions,
+                                            search_filter, search_grid, search_rollout, study_learn_config,
+                                            successes, teacher_demonstrations)
 from pbdpomdp.studies.common.stats import ALPHA, Finding, directional_finding
 from pbdpomdp.world import World
 
@@ -52,7 +51,8 @@ class Config(SearchStudyConfig):
 def worst_teachers(config: SearchStudyConfig, n: int = 2, n_jobs: int = 1) -> list[int]:
     """The ``n`` teachers with the largest median distance to the socket's edge on socket A
     (``n_jobs``: processes for the teachers' protocol if it has not run in this process yet)."""
-    demos = teacher_demonstrations(config.seed, config.trials_per_socket, n_jobs).select(socket="A")
+    demos = teacher_demonstrations(config.seed, config.trials_per_socket, n_jobs,
+                                   belief_model(config.settings)).select(socket="A")
     by_teacher: dict[int, list[float]] = {}
     for demo in demos:
         end = demo.edge_at if demo.edge_at is not None else len(demo) - 1
@@ -82,7 +82,7 @@ def q_greedy_demonstrations(config: Config, runner: Runner | None) -> DemoSet:
             meta={"teacher": 0, "socket": "A", "trial": index, "success": bool(result["success"]),
                   "source": "noisy-greedy", "socket_position": [0.0, 0.0, 0.0]},
             edge_at=last if result["success"] else None, connected_at=last if result["success"] else None))
-    pmf = PointMassFilter(World.default("A"), search_grid(), active_threshold=ACTIVE_THRESHOLD)
+    pmf = search_filter(World.default("A"), search_grid(), belief_model(config.settings))
     return DemoSet(demos, meta={"source": "noisy-greedy"}).with_beliefs(pmf, n_jobs=local_jobs(plain))
 
 
@@ -112,7 +112,8 @@ def learning_jobs(config: Config, worst: list[int], greedy_demos: DemoSet) -> li
     """(policy name, learn_policy arguments) of the study's five policies: GMM and Q-EM of each worst
     teacher (exactly as :func:`~pbdpomdp.studies.common.search.learned_policies` learns them) and Q-Greedy,
     the longest first."""
-    demos = teacher_demonstrations(config.seed, config.trials_per_socket).select(socket="A")
+    demos = teacher_demonstrations(config.seed, config.trials_per_socket,
+                                   belief=belief_model(config.settings)).select(socket="A")
     teacher_config = study_learn_config(demos, config.weight_rescaling, config.em_samples)
     jobs = [("Q-Greedy", (greedy_demos, "qem", np.random.default_rng(np.random.SeedSequence([config.seed, 4_6_3])),
                           study_learn_config(greedy_demos, config.weight_rescaling, config.em_samples), None))]

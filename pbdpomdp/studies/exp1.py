@@ -18,8 +18,8 @@ from scipy import stats
 from pbdpomdp.studies.common import figures
 from pbdpomdp.studies.common.results import SearchResults, SearchStudyConfig
 from pbdpomdp.studies.common.runner import Runner
-from pbdpomdp.studies.common.search import (successes, Condition, local_jobs, baseline_policies, distances, learned_policies, run_conditions,
-                                     start)
+from pbdpomdp.studies.common.search import (Condition, baseline_policies, belief_model, distances, learned_policies,
+                                            local_jobs, run_conditions, start, successes)
 from pbdpomdp.studies.common.stats import ALPHA, Finding, directional_finding
 from pbdpomdp.world import World
 
@@ -45,7 +45,8 @@ def conditions(socket_position: tuple[float, float] = (0.0, 0.0)) -> list[Condit
 def study_policies(config: SearchStudyConfig, runner: Runner | None = None) -> dict[str, Any]:
     """GMM and Q-EM learned as ``config`` says (cached per process), with ``runner``'s local workers."""
     return learned_policies(config.seed, config.trials_per_socket, n_jobs=local_jobs(runner),
-                            weight_rescaling=config.weight_rescaling, em_samples=config.em_samples)
+                            weight_rescaling=config.weight_rescaling, em_samples=config.em_samples,
+                            belief=belief_model(config.settings))
 
 
 def policies_for(config: SearchStudyConfig, learned: dict[str, Any] | None = None,

@@ -18,8 +18,8 @@ from pbdpomdp.studies import exp1
 from pbdpomdp.studies.common import figures
 from pbdpomdp.studies.common.results import SearchResults, SearchStudyConfig
 from pbdpomdp.studies.common.runner import Runner
-from pbdpomdp.studies.common.search import (successes, START_BOX, Condition, RolloutSettings, distances, run_conditions,
-                                     teacher_demonstrations)
+from pbdpomdp.studies.common.search import (START_BOX, Condition, RolloutSettings, belief_model, distances,
+                                            run_conditions, successes, teacher_demonstrations)
 from pbdpomdp.studies.common.stats import Finding, directional_finding
 from pbdpomdp.world import World
 
@@ -61,7 +61,8 @@ def teacher_reached(config: SearchStudyConfig) -> dict[str, np.ndarray]:
 
 
 def _teacher_trials(config: SearchStudyConfig) -> dict[str, list[tuple[float, bool]]]:
-    demos = teacher_demonstrations(config.seed, config.trials_per_socket).select(socket="A")
+    demos = teacher_demonstrations(config.seed, config.trials_per_socket,
+                                   belief=belief_model(config.settings)).select(socket="A")
     out: dict[str, list[tuple[float, bool]]] = {"Teachers A": [], "Teachers B*": []}
     for demo in demos:
         if demo.true_position is None:

@@ -29,6 +29,7 @@ class Study:
 
     name: str
     module_name: str
+    in_all: bool = True  # run by ``study all``
 
     @property
     def module(self) -> ModuleType:
@@ -77,12 +78,19 @@ STUDIES: tuple[Study, ...] = (
     Study("data", "pbdpomdp.studies.data"),
     Study("generalisation", "pbdpomdp.studies.generalisation"),
     Study("connection", "pbdpomdp.studies.connection"),
+    # Experiment 1 in twelve cells of modelling choices (~15 min): run on its own, not by ``study all``.
+    Study("ablation", "pbdpomdp.studies.ablation", in_all=False),
 )
 
 
 def names() -> tuple[str, ...]:
-    """The registered studies' names, in the order ``study all`` runs them."""
+    """The registered studies' names (those of ``study all`` first, in its order)."""
     return tuple(study.name for study in STUDIES)
+
+
+def all_names() -> tuple[str, ...]:
+    """The studies ``study all`` runs, in its order."""
+    return tuple(study.name for study in STUDIES if study.in_all)
 
 
 def get(name: str) -> Study:

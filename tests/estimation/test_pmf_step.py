@@ -24,7 +24,7 @@ def copy_state(filt):
 
 
 def assert_states_close(a, b):
-    names = ("pdfs", "bbox", "offset", "pressed", "scal", "flags", "cache")
+    names = ("pdfs", "bbox", "offset", "pressed", "scal", "flags", "cache", "mode", "rng")
     for name, x, y in zip(names, a, b):
         np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-15, err_msg=name)
 
@@ -123,3 +123,99 @@ def test_replay_recovers_and_demonstrations_use_it():
     with pytest.raises(ValueError, match="dt >= 0"):
         a.replay(velocity, np.full(20, -0.01), features)
     assert Demonstration is not None  # the replay is what Demonstration.with_beliefs calls (tests/io)
+
+
+# -- the belief as the authors computed it: mode rules, open border, their motion noise ------------------
+START_REGION = Box((0.40, -0.40, 0.05), (0.50, 0.40, 0.20))
+
+
+def standard(**options):
+    filt = PointMassFilter(World(socket="A"), Grid.standard(), active_threshold=ACTIVE_THRESHOLD, **options)
+    filt.reset(START_REGION, np.random.default_rng(3))
+    return filt
+
+
+def flatness(filt):
+    """The mean mass of the highest y column holding mass over the mean mass of the middle column (1: a
+    flat belief; the wall border's pile-up doubles the border column)."""
+    pdf = filt.pdf
+    columns = pdf.sum(axis=(0, 2))
+    held = np.flatnonzero(columns > 1e-6 * columns.max())
+    return columns[held[-1]] / columns[held[len(held) // 2]]
+
+
+@pytest.mark.parametrize("border, flat", [("open", True), ("wall", False)])
+def test_a_flat_belief_moved_sideways_stays_flat_with_an_open_border(border, flat):
+    filt = standard(border=border, mode="centroid")
+    for _ in range(60):  # 6 cm toward +y: the start region's edge (0.40) crosses the grid's (0.45)
+        filt.predict(np.array([0.0, 0.1, 0.0]), 0.01)
+        filt.update(0)
+    if flat:
+        assert flatness(filt) < 1.05 and filt.left_mass_ > 0.01
+        assert abs(filt.belief().map_position[1] - 0.06) < 0.02  # the flat belief's centre, moved
+    else:
+        assert flatness(filt) > 1.9 and filt.left_mass_ == 0.0  # the border column piles up (1.99x)
+        assert filt.belief().map_position[1] > 0.4
+    assert abs(filt.pdf.sum() - 1.0) < 1e-9
+
+
+def test_the_sticky_mode_is_drawn_from_the_generator_carried_and_redrawn():
+    modes = []
+    for seed in (1, 1, 2):
+        filt = PointMassFilter(World(socket="A"), Grid.standard(), active_threshold=ACTIVE_THRESHOLD)
+        filt.reset(START_REGION, np.random.default_rng(seed))
+        modes.append(filt.belief().map_position)
+    np.testing.assert_array_equal(modes[0], modes[1])  # the same seed, the same mode
+    assert not np.array_equal(modes[0], modes[2])  # another seed, another mode of the flat belief
+    inside = (START_REGION.lower[1] < modes[0][1] < START_REGION.upper[1])
+    assert inside and abs(modes[0][1]) > 0.01 or abs(modes[2][1]) > 0.01  # not pinned to the centre
+    filt = standard()
+    filt.belief()
+    first = filt.mode_cell_
+    filt.predict(np.array([0.0, 0.0, 0.1]), 0.1)  # one cell up: the mode moves with its mass
+    filt.update(0)
+    np.testing.assert_array_equal(filt.mode_cell_, first + [0, 0, 1])
+    assert np.allclose(filt.belief().map_position, filt.grid.position_of(first + [0, 0, 1]) + filt.offset)
+    # A reading its cell explains badly (a contact where the mode is in free space) redraws it.
+    for _ in range(80):
+        filt.predict(np.array([-0.06, 0.0, 0.0]), 0.1)
+        filt.update(0)
+    filt.update(1)  # pressed on the wall: only the wall's layer of cells keeps its mass
+    after = filt.mode_cell_
+    pdf = filt.pdf
+    assert pdf[tuple(after)] >= 0.8 * pdf.max()
+
+
+def test_a_no_contact_reading_removes_the_mass_in_the_contact_band():
+    filt = standard(mode="centroid")
+    for _ in range(45):  # slide the start region onto the wall: part of it in the contact band
+        filt.predict(np.array([-0.1, 0.0, 0.0]), 0.1)
+    likelihood = filt.cells_.for_feature(0)
+    band = likelihood < 0.6  # the wall's layer: half or more of each cell's sub-samples touch it
+    before = filt.pdf
+    assert before[band].sum() > 0.5  # the mass slid onto the wall sits in that layer
+    filt.update(0)  # no contact felt: the touching sub-samples' share of it goes (factor ε = 1e-3)
+    after = filt.pdf
+    evidence = float((before * likelihood).sum())
+    np.testing.assert_allclose(after[band], before[band] * likelihood[band] / evidence, rtol=1e-9, atol=1e-18)
+    assert after[band].sum() < 0.75 * before[band].sum()
+
+
+def test_the_convolution_motion_model_adds_its_variance_after_a_contact_every_3_cm():
+    from pbdpomdp.estimation.models import ConvolutionMotionModel
+
+    filt = standard(motion=ConvolutionMotionModel(kernel_variance=1e-4, every=0.03), mode="centroid")
+    spread = lambda: float(filt.belief().covariance[0, 0])  # noqa: E731  (x: 10 cm wide, off the walls)
+    before = spread()
+    for _ in range(10):  # 4 cm down before any contact: no noise
+        filt.predict(np.array([0.0, 0.0, -0.04]), 0.1)
+        filt.update(0)
+    assert spread() == pytest.approx(before, rel=1e-9)
+    filt._flags[S.SENSED] = 1  # as after a contact reading
+    filt.predict(np.array([0.0, 0.0, -0.04]), 0.1)  # 4.4 cm travelled (as the C++ counts): convolved (1e-4 m²)
+    assert spread() == pytest.approx(before + 1e-4, rel=0.01)
+    for _ in range(7):  # 2.8 cm more: not yet again
+        filt.predict(np.array([0.0, 0.0, -0.04]), 0.1)
+    assert spread() == pytest.approx(before + 1e-4, rel=0.01)
+    filt.predict(np.array([0.0, 0.0, -0.04]), 0.1)  # 3.2 cm: the second convolution
+    assert spread() == pytest.approx(before + 2e-4, rel=0.01)

@@ -75,7 +75,8 @@ def make(policy, seed=7, steps=400):
     env_rng, agent_rng = np.random.default_rng(seed).spawn(2)
     env = SearchEnv(SearchConfig(socket_position=SOCKET, start=(0.02, 0.15, 0.1), termination="budget",
                                  max_steps=steps), seed=env_rng)
-    agent = SearchAgent(PointMassFilter(world, Grid.standard(0.02), active_threshold=ACTIVE_THRESHOLD), policy,
+    agent = SearchAgent(PointMassFilter(world, Grid.standard(0.02), active_threshold=ACTIVE_THRESHOLD,
+                                        mode="centroid", border="wall"), policy,
                         SearchController(ControllerConfig(min_speed=0.02, max_speed=0.05)), world)
     agent.reset(PRIOR, agent_rng)
     return env, agent

@@ -75,10 +75,14 @@ class Perception:
         self.coarse_grid = coarse_grid()
         motion = MotionModel(profile.motion_noise)
         # A teacher who finds his belief contradicted spreads it widely at once (5 cm), not in small steps.
+        # A person's estimate, not the method's compression: the belief rules from before (centroid mode,
+        # the grid's border as a wall), so the teachers' trials stay what they were.
         self.coarse = PointMassFilter(world, self.coarse_grid, motion=motion, active_threshold=1e-8,
+                                      mode="centroid", border="wall",
                                       noise_batch=0.25, recovery_std=0.05, measurement_length=0.01)
         self.fine_grid = fine_grid(world)
-        self.fine = PointMassFilter(world, self.fine_grid, motion=motion, active_threshold=1e-8, noise_batch=0.25)
+        self.fine = PointMassFilter(world, self.fine_grid, motion=motion, active_threshold=1e-8, noise_batch=0.25,
+                                    mode="centroid", border="wall")
         centres = self.fine_grid.centres().reshape(-1, 3)
         self._fine_centres = centres
         lower = np.min([b.lower for b in world.socket_boxes], axis=0)

@@ -18,6 +18,7 @@ import numpy as np
 
 from pbdpomdp.envs.search import START_REGION, SearchConfig, SearchEnv
 from pbdpomdp.estimation import ACTIVE_THRESHOLD, Grid, PointMassFilter
+from pbdpomdp.estimation.models import ConvolutionMotionModel, MotionModel
 from pbdpomdp.estimation.priors import uniform_with_mode
 from pbdpomdp.policy.control import ControllerConfig, SearchAgent, SearchController
 from pbdpomdp.studies.common import search_loop
@@ -28,7 +29,12 @@ __all__ = [
     "Condition", "RolloutSettings", "search_rollout", "rollout_tasks", "group_results", "distances",
     "teacher_demonstrations", "cached_teacher_demonstrations", "learned_policies", "learn_gmm_qem",
     "baseline_policies", "START_BOX", "condition_json", "search_grid", "search_workspace", "local_jobs",
+    "search_filter", "belief_model", "BELIEF_MODES", "MOTION_NOISES",
 ]
+
+#: The belief's modelling choices (RolloutSettings): the mode rule of the compression, the motion noise.
+BELIEF_MODES = ("sticky", "centroid", "argmax")
+MOTION_NOISES = ("ours", "authors")
 
 log = logging.getLogger(__name__)
 
@@ -111,6 +117,18 @@ class RolloutSettings:
         plug only at an edge, where the chapter uses it; "direction" (the modulation of the whole
         direction) also lifts it on sliding friction, and the kinematic plug, which has no compliance,
         then loses the wall on a third of its steps.
+    belief_mode : {"sticky", "centroid", "argmax"}
+        The point-mass filter's mode rule (:class:`~pbdpomdp.estimation.pmf.PointMassFilter` ``mode``),
+        for the rollouts and for the replay of the demonstrations the policies learn from. "sticky",
+        the authors' rule, is the default (chosen from their code before looking at any outcome);
+        "centroid" was ours before and "argmax" is the plain argmax: ablations.
+    motion_noise : {"ours", "authors"}
+        "ours": q = 1e-4 m²/m per axis (:class:`~pbdpomdp.estimation.models.MotionModel`, the odometry
+        noise of §4.3); "authors": their C++ filter's fixed kernel every 3 cm after the first contact
+        (:class:`~pbdpomdp.estimation.models.ConvolutionMotionModel`), an ablation.
+    filter_border : {"open", "wall"}
+        The filter grid's border (:class:`~pbdpomdp.estimation.pmf.PointMassFilter` ``border``): "open"
+        lets mass that the measured motion carries across it leave; "wall" (before) piled it up there.
     """
 
     socket: str = "A"
@@ -121,8 +139,17 @@ class RolloutSettings:
     path_stride: int = 10
     hold_contact: bool = True
     modulation: str = "edges"
+    belief_mode: str = "sticky"
+    motion_noise: str = "ours"
+    filter_border: str = "open"
 
     def __post_init__(self) -> None:
+        if self.belief_mode not in BELIEF_MODES:
+            raise ValueError(f"belief_mode must be one of {BELIEF_MODES}, got {self.belief_mode!r}")
+        if self.motion_noise not in MOTION_NOISES:
+            raise ValueError(f"motion_noise must be one of {MOTION_NOISES}, got {self.motion_noise!r}")
+        if self.filter_border not in ("open", "wall"):
+            raise ValueError(f"filter_border must be 'open' or 'wall', got {self.filter_border!r}")
         if not (isinstance(self.max_steps, int) and self.max_steps > 0):
             raise ValueError(f"max_steps must be a positive int, got {self.max_steps!r}")
         if self.modulation not in ("edges", "tangential", "direction"):
@@ -133,6 +160,20 @@ class RolloutSettings:
             raise ValueError(f"path_stride must be an int >= 1, got {self.path_stride!r}")
 
 
+def belief_model(settings: "RolloutSettings | None" = None) -> tuple[str, str, str]:
+    """(belief_mode, motion_noise, filter_border) of ``settings`` (default: the studies' defaults)."""
+    settings = settings or RolloutSettings()
+    return settings.belief_mode, settings.motion_noise, settings.filter_border
+
+
+def search_filter(world: World, grid: Grid, belief: tuple[str, str, str] | None = None) -> PointMassFilter:
+    """The studies' point-mass filter (active region) on ``grid`` with the ``belief`` model of
+    :func:`belief_model`: the one filter of the rollouts and of the demonstrations' replay."""
+    mode, noise, border = belief or belief_model()
+    motion = ConvolutionMotionModel() if noise == "authors" else MotionModel()
+    return PointMassFilter(world, grid, active_threshold=ACTIVE_THRESHOLD, mode=mode, border=border, motion=motion)
+
+
 def search_grid(resolution: float = 0.01) -> Grid:
     """The studies' filter grid: x ∈ [−0.02, 0.55], y ∈ [−0.45, 0.45], z ∈ [−0.25, 0.25] (upper bounds
     raised to whole cells).
@@ -140,8 +181,9 @@ def search_grid(resolution: float = 0.01) -> Grid:
     It reaches behind the wall's plane by the wall's thickness only, and the search world's workspace
     is this box (:func:`search_workspace`): a plug slid past the wall's edge can still press behind
     the plane and feel the wall's side, but it cannot get behind the wall, where it would search the
-    wall's back for a socket it cannot reach; and since the grid's border is the workspace's, the
-    filter's blocking of mass at the border (:mod:`pbdpomdp.estimation._kernels`) is what the plug does.
+    wall's back for a socket it cannot reach. The grid's border is the workspace's: a plug there is
+    stopped and measures no motion, so the mass the measured motion carries across the border stands
+    for positions it rules out and leaves the grid (the filter's open border).
     """
     lower = np.array([-0.02, -0.45, -0.25])
     counts = np.ceil((np.array([0.55, 0.45, 0.25]) - lower) / resolution - 1e-9)
@@ -171,7 +213,7 @@ def search_rollout(params: dict, rng: np.random.Generator) -> dict:
                                  start=condition.start, termination="search", max_steps=settings.max_steps,
                                  workspace=search_workspace(grid)),
                     seed=env_rng)
-    filt = PointMassFilter(world, grid, active_threshold=ACTIVE_THRESHOLD)
+    filt = search_filter(world, grid, belief_model(settings))
     controller = SearchController(ControllerConfig(min_speed=settings.min_speed, max_speed=settings.max_speed,
                                                    hold_contact=settings.hold_contact, modulation=settings.modulation))
     agent = SearchAgent(filt, policy, controller, world)
@@ -284,14 +326,16 @@ def local_jobs(runner: Runner | None) -> int:
     return runner.workers if runner is not None and runner.scheduler is None else 1
 
 
-def teacher_demonstrations(seed: int, trials_per_socket: int, n_jobs: int = 1):
+def teacher_demonstrations(seed: int, trials_per_socket: int, n_jobs: int = 1,
+                           belief: tuple[str, str, str] | None = None):
     """The simulated teachers' protocol (§4.3.1), the socket-A demonstrations with beliefs replayed by
-    the studies' point-mass filter (the socket-B ones without beliefs: no study uses them).
+    the studies' point-mass filter under the ``belief`` model (:func:`belief_model`; the socket-B ones
+    without beliefs: no study uses them).
 
     Cached per process whatever ``n_jobs`` (the protocol's result does not depend on it), so the
     studies of ``study all`` share one protocol run.
     """
-    key = (int(seed), int(trials_per_socket))
+    key = (int(seed), int(trials_per_socket), tuple(belief or belief_model()))
     return _DEMONSTRATIONS.get(key, lambda: _teacher_demonstrations(*key, n_jobs))
 
 
@@ -299,36 +343,38 @@ def cached_teacher_demonstrations(seed: int, trials_per_socket: int):
     """The protocol's demonstrations (socket A's with beliefs) if :func:`teacher_demonstrations` already ran them
     in this process, else None: the teachers study then reports on them instead of running the
     protocol a second time (``study all``)."""
-    return _DEMONSTRATIONS.peek((int(seed), int(trials_per_socket)))
+    return _DEMONSTRATIONS.peek((int(seed), int(trials_per_socket), belief_model()))
 
 
-def _teacher_demonstrations(seed: int, trials_per_socket: int, n_jobs: int):
+def _teacher_demonstrations(seed: int, trials_per_socket: int, belief: tuple[str, str, str], n_jobs: int):
     from pbdpomdp.protocol import run_protocol
     from pbdpomdp.io.dataset import DemoSet
 
     demos = run_protocol(seed, trials_per_socket, n_jobs=n_jobs)
     # Only the socket-A demonstrations are learned from (and measured) by the studies: replaying the
     # socket-B half as well doubled the replay, the costliest part of the protocol (the teachers move
-    # a cell every few samples). The PMF is deterministic, so which seeds the replay hands out
-    # does not matter.
-    pmf = PointMassFilter(World.default("A"), search_grid(), active_threshold=ACTIVE_THRESHOLD)
+    # a cell every few samples). Each demonstration's replay is seeded from its own seed (the sticky
+    # mode's draws), whatever the workers.
+    pmf = search_filter(World.default("A"), search_grid(), belief)
     replayed = iter(demos.select(socket="A").with_beliefs(pmf, n_jobs=n_jobs))
     return DemoSet([next(replayed) if d.meta.get("socket") == "A" else d for d in demos], demos.meta)
 
 
 def learned_policies(seed: int, trials_per_socket: int, teachers: tuple[int, ...] | None = None,
                      n_jobs: int = 1, weight_rescaling: str = WEIGHT_RESCALING,
-                     em_samples: int = EM_SAMPLES) -> dict[str, Any]:
+                     em_samples: int = EM_SAMPLES, belief: tuple[str, str, str] | None = None) -> dict[str, Any]:
     """GMM and Q-EM policies learned from the simulated teachers' socket-A demonstrations.
 
-    Cached per process by (seed, trials_per_socket, teachers, weight_rescaling, em_samples): ``n_jobs`` only
-    sets how the teachers' protocol and the learning run.
+    Cached per process by (seed, trials_per_socket, teachers, weight_rescaling, em_samples, belief):
+    ``n_jobs`` only sets how the teachers' protocol and the learning run. The demonstrations' beliefs
+    are replayed under the ``belief`` model (:func:`belief_model`) the rollouts use.
     """
     teachers = None if teachers is None else tuple(int(t) for t in teachers)
-    key = (int(seed), int(trials_per_socket), teachers, weight_rescaling, int(em_samples))
+    belief = tuple(belief or belief_model())
+    key = (int(seed), int(trials_per_socket), teachers, weight_rescaling, int(em_samples), belief)
 
     def learn() -> dict[str, Any]:
-        demos = teacher_demonstrations(seed, trials_per_socket, n_jobs).select(socket="A")
+        demos = teacher_demonstrations(seed, trials_per_socket, n_jobs, belief).select(socket="A")
         return learn_gmm_qem(demos, seed, teachers, weight_rescaling, em_samples, n_jobs=n_jobs)
 
     return _POLICIES.get(key, learn)
