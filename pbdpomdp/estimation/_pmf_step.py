@@ -60,7 +60,7 @@ from pbdpomdp.estimation import _kernels as K
 
 # scal
 (PENDING, TRAVEL, TOTAL, EXPLAINED, LAST_DROPPED, DROPPED, LOG_EVIDENCE, LEFT, CONV_X, CONV_Y, CONV_Z,
- N_SCAL) = range(12)
+ RESTARTS, N_SCAL) = range(13)
 # flags
 WHICH, LAST_FEATURE, CACHE_VALID, CHANGED, MODE_VALID, SENSED, N_FLAGS = range(7)
 # cache
@@ -292,6 +292,25 @@ def normalise(state, model, params, feature):
     pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
     _changed(flags, pressed)
     which = flags[WHICH]
+    if not scal[TOTAL] > 0.0:
+        # All the mass left the grid (the measured motion ruled every cell out): start again from the
+        # uniform density over the free cells, counted in scal[RESTARTS].
+        free = model[0]
+        pdf, other = pdfs[which], pdfs[1 - which]
+        count = 0.0
+        for i in range(pdf.shape[0]):
+            for j in range(pdf.shape[1]):
+                for k in range(pdf.shape[2]):
+                    count += 1.0 if free[i, j, k] else 0.0
+        for i in range(pdf.shape[0]):
+            for j in range(pdf.shape[1]):
+                for k in range(pdf.shape[2]):
+                    pdf[i, j, k] = 1.0 / count if free[i, j, k] else 0.0
+                    other[i, j, k] = 0.0
+        bbox[0], bbox[1], bbox[2], bbox[3], bbox[4], bbox[5] = 0, pdf.shape[0], 0, pdf.shape[1], 0, pdf.shape[2]
+        flags[MODE_VALID] = 0
+        scal[RESTARTS] += 1.0
+        return
     crop = params[ACTIVE_THRESHOLD] > 0
     old = bbox.copy()
     new, dropped = K.scale_crop(pdfs[which], 1.0 / scal[TOTAL], params[ACTIVE_THRESHOLD], crop, old)
@@ -564,14 +583,22 @@ def predict_numpy(state, model, params, dx, dy, dz, variance):
         scal[PENDING] = 0.0
     lost = scal[LEFT] - left
     if lost > 0.0:
-        _rescale_numpy(state, params, 1.0 - lost)
+        _rescale_numpy(state, model, params, 1.0 - lost)
 
 
-def _rescale_numpy(state, params, total):
+def _rescale_numpy(state, model, params, total):
     """The twin of :func:`normalise` without a feature: scale by 1 / total, crop, both buffers zero outside."""
     pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
     _changed_numpy(flags, pressed)
     which = int(flags[WHICH])
+    if not total > 0.0:  # twin of normalise's restart from the uniform density over the free cells
+        free = np.asarray(model[0], dtype=float)
+        pdfs[which] = free / free.sum()
+        pdfs[1 - which] = 0.0
+        bbox[:] = (0, pdfs.shape[1], 0, pdfs.shape[2], 0, pdfs.shape[3])
+        flags[MODE_VALID] = 0
+        scal[RESTARTS] += 1.0
+        return
     crop = params[ACTIVE_THRESHOLD] > 0
     old = bbox.copy()
     new, dropped = K.scale_crop_numpy(pdfs[which], 1.0 / total, params[ACTIVE_THRESHOLD], crop, old)
@@ -604,7 +631,7 @@ def update_numpy(state, model, params, feature):
         scal[LOG_EVIDENCE] = max(np.log(explained) if explained > 0 else -np.inf, params[LOG_MISS5])
         return UNEXPLAINED
     scal[LOG_EVIDENCE] = np.log(total)
-    _rescale_numpy(state, params, total)
+    _rescale_numpy(state, model, params, total)
     if flags[CHANGED] and feature:
         anchor_numpy(state, model, params, feature)
     return APPLIED

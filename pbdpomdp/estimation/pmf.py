@@ -388,6 +388,11 @@ class PointMassFilter:
         return float(self._scal[S.DROPPED])
 
     @property
+    def restarts_(self) -> int:
+        """Restarts from the uniform density since the reset: all the mass had left the grid."""
+        return int(self._scal[S.RESTARTS])
+
+    @property
     def left_mass_(self) -> float:
         """Mass moved across the grid's open border since the reset (before renormalisation)."""
         return float(self._scal[S.LEFT])
