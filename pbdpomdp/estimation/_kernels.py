@@ -76,7 +76,8 @@ def shift_blocked(src, dst, free, blocked, di, dj, dk, bbox):
 
 
 def shift_blocked_numpy(src, dst, free, blocked, di, dj, dk, bbox):
-    """NumPy twin of :func:`shift_blocked` (a scatter of every cell's mass to its target)."""
+    """NumPy twin of :func:`shift_blocked` (a scatter of every cell's mass to its target; mass whose
+    target is off the grid and not blocked leaves it)."""
     shape = np.array(src.shape)
     region = expand_bbox_numpy(bbox, shape, 1)
     dst[region[0]:region[1], region[2]:region[3], region[4]:region[5]] = 0.0
@@ -84,12 +85,12 @@ def shift_blocked_numpy(src, dst, free, blocked, di, dj, dk, bbox):
     inside[bbox[0]:bbox[1], bbox[2]:bbox[3], bbox[4]:bbox[5]] = True
     index = np.argwhere(inside & (src != 0.0))
     target = index + np.array([di, dj, dk])
-    valid = np.all((target >= 0) & (target < shape), axis=1)
-    valid[valid] = free[tuple(target[valid].T)]
+    kept = blocked[tuple(index.T)] != 0
+    moves = ~kept & np.all((target >= 0) & (target < shape), axis=1)
     mass = src[tuple(index.T)]
-    np.add.at(dst, tuple(target[valid].T), mass[valid])
-    np.add.at(dst, tuple(index[~valid].T), mass[~valid])
-    return float(mass[~valid].sum())
+    np.add.at(dst, tuple(target[moves].T), mass[moves])
+    np.add.at(dst, tuple(index[kept].T), mass[kept])
+    return float(mass[kept].sum())
 
 
 def expand_bbox_numpy(bbox, shape, pad):
@@ -100,10 +101,11 @@ def expand_bbox_numpy(bbox, shape, pad):
     return np.stack([lo, hi], axis=1).ravel()
 
 
-def blocked_neighbours(free, di, dj, dk, off_grid_blocks=True):
-    """(nx, ny, nz) uint8: 1 where the cell c + (di, dj, dk) is solid, or off the grid unless
-    ``off_grid_blocks`` is False (an open border: mass moved across it leaves the grid) (set-up, NumPy)."""
-    padded = np.full(tuple(n + 2 for n in free.shape), not off_grid_blocks, dtype=bool)
+def blocked_neighbours(free, di, dj, dk, beyond=None):
+    """(nx, ny, nz) uint8: 1 where the cell c + (di, dj, dk) is solid, or off the grid — unless ``beyond``
+    ((nx + 2, ny + 2, nz + 2) bool: ``free`` padded with the cells outside the grid) says that cell is
+    free (an open border: mass moved across it leaves the grid) (set-up, NumPy)."""
+    padded = np.zeros(tuple(n + 2 for n in free.shape), dtype=bool) if beyond is None else beyond.copy()
     padded[1:-1, 1:-1, 1:-1] = free
     nx, ny, nz = free.shape
     target = padded[1 + di:1 + di + nx, 1 + dj:1 + dj + ny, 1 + dk:1 + dk + nz]
@@ -111,9 +113,11 @@ def blocked_neighbours(free, di, dj, dk, off_grid_blocks=True):
 
 
 @njit(cache=True)
-def border_mass(pdf, bbox, axis, side):
-    """Mass in the grid's border plane ``side`` (0: index 0, 1: the last) of ``axis``, within ``bbox``
-    (0 when the box does not reach that border)."""
+def border_mass(pdf, bbox, axis, side, blocked):
+    """Mass in the grid's border plane ``side`` (0: index 0, 1: the last) of ``axis``, within ``bbox``,
+    of the cells whose neighbour across that border is open (``blocked`` = the motion's table along
+    that direction is 0): the mass a move across the border takes off the grid (0 when the box does not
+    reach that border)."""
     n = pdf.shape[axis]
     plane = 0 if side == 0 else n - 1
     if not (bbox[2 * axis] <= plane < bbox[2 * axis + 1]):
@@ -127,7 +131,8 @@ def border_mass(pdf, bbox, axis, side):
     for i in range(lo[0], hi[0]):
         for j in range(lo[1], hi[1]):
             for k in range(lo[2], hi[2]):
-                total += pdf[i, j, k]
+                if blocked[i, j, k] == 0:
+                    total += pdf[i, j, k]
     return total
 
 
@@ -171,7 +176,8 @@ def diffuse_blocked(src, dst, free, n_blocked, a, bbox):
 
 
 def diffuse_blocked_numpy(src, dst, free, n_blocked, a, bbox):
-    """NumPy twin of :func:`diffuse_blocked` (a scatter of every cell's mass to itself and its neighbours)."""
+    """NumPy twin of :func:`diffuse_blocked` (a scatter of every cell's mass to itself and its free
+    neighbours on the grid; what goes to an open neighbour off the grid leaves it)."""
     shape = np.array(src.shape)
     region = expand_bbox_numpy(bbox, shape, 1)
     dst[region[0]:region[1], region[2]:region[3], region[4]:region[5]] = 0.0
@@ -179,14 +185,12 @@ def diffuse_blocked_numpy(src, dst, free, n_blocked, a, bbox):
     inside[bbox[0]:bbox[1], bbox[2]:bbox[3], bbox[4]:bbox[5]] = True
     index = np.argwhere(inside & (src != 0.0))
     mass = src[tuple(index.T)]
-    stay = (1.0 - 6.0 * a) * mass
     for step in np.concatenate([np.eye(3, dtype=int), -np.eye(3, dtype=int)]):
         target = index + step
         valid = np.all((target >= 0) & (target < shape), axis=1)
         valid[valid] = free[tuple(target[valid].T)]
         np.add.at(dst, tuple(target[valid].T), a * mass[valid])
-        stay = stay + np.where(valid, 0.0, a * mass)
-    np.add.at(dst, tuple(index.T), stay)
+    np.add.at(dst, tuple(index.T), (1.0 - 6.0 * a + a * n_blocked[tuple(index.T)]) * mass)
 
 
 @njit(cache=True)

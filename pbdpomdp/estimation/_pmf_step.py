@@ -78,6 +78,7 @@ BELIEF_OK, NO_MASS, NOT_POSITIVE_DEFINITE = 0, 1, 2
 
 MAX_PASS_VARIANCE = 0.25  # cells² per diffusion pass (a = 1/8), inside the positivity bound a ≤ 1/6
 PRESSED_OFFSET = 0.5 - 1e-9  # |offset| of mass pressed against a surface at its cell's boundary
+GONE = 1e-9  # mass left after everything but this much left the grid: round-off, a restart
 LOG_2PIE_3 = float(3.0 * np.log(2.0 * np.pi * np.e))
 #: Contact bits -> (bit, axis, side of the obstacle): the plug is pressed against a face on that side.
 CONTACT_SIDES = ((1, 0, -1), (2, 1, 1), (4, 1, -1), (8, 2, 1), (16, 2, -1))
@@ -170,7 +171,7 @@ def shift(state, model, params, axis, sign):
     valid = flags[CACHE_VALID]
     table = blocked[axis, 1 if sign > 0 else 0]
     if params[OPEN_BORDER] != 0.0:  # the mass in the border plane the shift crosses leaves the grid
-        scal[LEFT] += K.border_mass(pdfs[which], bbox, axis, 1 if sign > 0 else 0)
+        scal[LEFT] += K.border_mass(pdfs[which], bbox, axis, 1 if sign > 0 else 0, table)
     if flags[MODE_VALID]:  # the sticky mode moves with its cell's mass
         target = mode[axis] + sign
         if table[mode[0], mode[1], mode[2]] == 0 and 0 <= target < pdfs.shape[axis + 1]:
@@ -191,6 +192,7 @@ def diffuse(state, model, params, variance):
     """Isotropic diffusion of ``variance`` cells² per axis as 7-point passes, blocked by solids."""
     pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
     _changed(flags, pressed)
+    blocked = model[1]
     passes = int(math.ceil(variance / MAX_PASS_VARIANCE))
     a = variance / (2.0 * passes)
     shape = _shape(pdfs)
@@ -199,7 +201,7 @@ def diffuse(state, model, params, variance):
         if params[OPEN_BORDER] != 0.0:  # a fraction a of each border cell's mass leaves per open face
             for axis in range(3):
                 for side in range(2):
-                    scal[LEFT] += a * K.border_mass(pdfs[which], bbox, axis, side)
+                    scal[LEFT] += a * K.border_mass(pdfs[which], bbox, axis, side, blocked[axis, side])
         K.diffuse_blocked(pdfs[which], pdfs[1 - which], model[0], model[2], a, bbox)
         flags[WHICH] = 1 - which
         _grow(bbox, shape, params)
@@ -248,7 +250,8 @@ def predict(state, model, params, dx, dy, dz, variance):
         scal[PENDING] = 0.0
     lost = scal[LEFT] - left
     if lost > 0.0:  # mass left the grid: the rest renormalised (the masses sum to 1 after each step)
-        scal[TOTAL] = 1.0 - lost
+        # (what is left of less than GONE is round-off: all the mass left, and normalise restarts)
+        scal[TOTAL] = 1.0 - lost if 1.0 - lost > GONE else 0.0
         normalise(state, model, params, 0)
 
 
@@ -529,7 +532,7 @@ def shift_numpy(state, model, params, axis, sign):
         edge = pdfs.shape[axis + 1] - 1 if sign > 0 else 0
         if bbox[2 * axis] <= edge < bbox[2 * axis + 1]:
             plane[axis] = slice(edge, edge + 1)
-            scal[LEFT] += float(pdfs[which][tuple(plane)].sum())
+            scal[LEFT] += float((pdfs[which][tuple(plane)] * (table[tuple(plane)] == 0)).sum())
     if flags[MODE_VALID] and table[tuple(mode)] == 0 and 0 <= mode[axis] + sign < pdfs.shape[axis + 1]:
         mode[axis] += sign
     held = K.shift_blocked_numpy(pdfs[which], pdfs[1 - which], model[0], table, *step, bbox)
@@ -575,7 +578,8 @@ def predict_numpy(state, model, params, dx, dy, dz, variance):
             if params[OPEN_BORDER]:
                 for axis in range(3):
                     for side in range(2):
-                        scal[LEFT] += pending / (2 * passes) * float(K.border_mass(pdfs[which], bbox, axis, side))
+                        scal[LEFT] += pending / (2 * passes) * float(K.border_mass(pdfs[which], bbox, axis, side,
+                                                                                     model[1][axis, side]))
             K.diffuse_blocked_numpy(pdfs[which], pdfs[1 - which], model[0], model[2], pending / (2 * passes), bbox)
             flags[WHICH] = 1 - which
             if params[ACTIVE_THRESHOLD] > 0:
@@ -583,7 +587,7 @@ def predict_numpy(state, model, params, dx, dy, dz, variance):
         scal[PENDING] = 0.0
     lost = scal[LEFT] - left
     if lost > 0.0:
-        _rescale_numpy(state, model, params, 1.0 - lost)
+        _rescale_numpy(state, model, params, 1.0 - lost if 1.0 - lost > GONE else 0.0)
 
 
 def _rescale_numpy(state, model, params, total):

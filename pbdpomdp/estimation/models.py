@@ -163,9 +163,12 @@ class GridLikelihood:
         self.blocked.setflags(write=False)
         self.n_blocked = np.ascontiguousarray(self.blocked.sum(axis=(0, 1), dtype=np.uint8))
         self.n_blocked.setflags(write=False)
-        # The same with an open border: a neighbour off the grid does not block (the mass leaves).
+        # The same with an open border: a neighbour off the grid blocks only where the plug would not fit
+        # there (the wall behind a grid that ends at its face); elsewhere the mass leaves the grid.
+        beyond = _free_beyond(world, grid, self.free)
         self.blocked_open = np.stack([
-            np.stack([_blocked(self.free, axis, -1, False), _blocked(self.free, axis, +1, False)]) for axis in range(3)
+            np.stack([_blocked(self.free, axis, -1, beyond), _blocked(self.free, axis, +1, beyond)])
+            for axis in range(3)
         ])
         self.blocked_open.setflags(write=False)
         self.n_blocked_open = np.ascontiguousarray(self.blocked_open.sum(axis=(0, 1), dtype=np.uint8))
@@ -240,10 +243,29 @@ def _lattice(world: World, half: Grid, band: float) -> tuple[np.ndarray, np.ndar
     return codes, fits
 
 
-def _blocked(free: np.ndarray, axis: int, sign: int, off_grid_blocks: bool = True) -> np.ndarray:
+def _blocked(free: np.ndarray, axis: int, sign: int, beyond: np.ndarray | None = None) -> np.ndarray:
     step = [0, 0, 0]
     step[axis] = sign
-    return blocked_neighbours(free, *step, off_grid_blocks)
+    return blocked_neighbours(free, *step, beyond)
+
+
+def _free_beyond(world: World, grid: Grid, free: np.ndarray) -> np.ndarray:
+    """(nx + 2, ny + 2, nz + 2) bool: ``free`` padded with one shell of cells outside the grid, each free
+    when the plug fits at its centre or at one of its eight half-spacing sub-points (the rule of
+    ``free`` inside the grid)."""
+    padded = np.zeros(tuple(n + 2 for n in grid.shape), dtype=bool)
+    padded[1:-1, 1:-1, 1:-1] = free
+    res = grid.resolution
+    axes = [grid.lower[a] + (np.arange(-1, n + 1) + 0.5) * res for a, n in enumerate(grid.shape)]
+    shell = np.ones(padded.shape, dtype=bool)
+    shell[1:-1, 1:-1, 1:-1] = False
+    index = np.argwhere(shell)
+    centres = np.stack([axes[a][index[:, a]] for a in range(3)], axis=1)
+    offsets = np.array([[0.0, 0.0, 0.0]] + [[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    points = (centres[:, None, :] + 0.25 * res * offsets[None]).reshape(-1, 3)
+    fits = np.asarray(world.is_free(points)).reshape(len(index), len(offsets)).any(axis=1)
+    padded[tuple(index.T)] = fits
+    return padded
 
 
 @functools.lru_cache(maxsize=8)

@@ -219,3 +219,24 @@ def test_the_convolution_motion_model_adds_its_variance_after_a_contact_every_3_
     assert spread() == pytest.approx(before + 1e-4, rel=0.01)
     filt.predict(np.array([0.0, 0.0, -0.04]), 0.1)  # 3.2 cm: the second convolution
     assert spread() == pytest.approx(before + 2e-4, rel=0.01)
+
+
+def test_the_open_border_keeps_the_mass_against_a_wall_behind_it_and_the_twins_agree():
+    """A grid that ends at the wall's face (x = 0): pushing into the wall keeps every bit of the mass (the
+    cells beyond that border are solid), while a sideways move across the free +y border takes mass off
+    the grid; kernel and NumPy twin agree step by step on both."""
+    world = World.default("A")
+    grid = Grid([0.0, -0.1, -0.08], [0.06, 0.1, 0.08], 0.004)
+    filt = PointMassFilter(world, grid, mode="centroid")
+    filt.reset(Box([0.004, 0.03, -0.03], [0.012, 0.07, 0.03]))
+    model, params = filt._model(), filt.kernel_params()
+    fast, slow = copy_state(filt), copy_state(filt)
+    for step in range(60):
+        d = np.array([-0.002, 0.0 if step < 20 else 0.001, 0.0])
+        S.predict(fast, model, params, *d, 1e-4 * float(np.linalg.norm(d)))
+        S.predict_numpy(slow, model, params, *d, 1e-4 * float(np.linalg.norm(d)))
+        assert_states_close(fast, slow)
+        if step == 19:  # pressed into the wall for 4 cm: nothing left through the x border
+            assert fast[4][S.LEFT] < 1e-12 and abs(fast[0][fast[5][S.WHICH]].sum() - 1.0) < 1e-12
+    assert fast[4][S.LEFT] > 0.05  # then 4 cm toward +y: the +y border (y = 0.1) let mass out
+    assert abs(fast[0][fast[5][S.WHICH]].sum() - 1.0) < 1e-9 and fast[4][S.RESTARTS] == 0

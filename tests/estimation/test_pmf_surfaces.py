@@ -25,9 +25,9 @@ def world():
     return World.default("A")
 
 
-def replay(world, grid, start, moves, prior):
+def replay(world, grid, start, moves, prior, mode="sticky"):
     path = run_script(world, np.array(start), moves, speed=0.05, dt=0.01)
-    filt = PointMassFilter(world, grid)
+    filt = PointMassFilter(world, grid, mode=mode)
     filt.reset(prior, None)
     hpd = []
     for x, v, y in zip(path.positions, path.velocities, path.features):
@@ -47,11 +47,18 @@ def test_sliding_into_the_socket_side_keeps_the_truth(world, frac):
     lower = np.array([-0.02, SIDE_PLANE_Y - (frac + 9.5) * RES, -0.06])
     grid = Grid(lower, lower + np.array([20, 24, 24]) * RES, RES)
     moves = [Move((-1.0, 0.0, 0.0), until=1), Move((-0.2, 1.0, 0.0), until=EDGES)]
-    path, filt, hpd = replay(world, grid, [0.03, -0.08, 0.0], moves, Box([0.02, -0.09, -0.01], [0.04, -0.07, 0.01]))
+    prior = Box([0.02, -0.09, -0.01], [0.04, -0.07, 0.01])
+    path, filt, hpd = replay(world, grid, [0.03, -0.08, 0.0], moves, prior)
     assert path.features[-1] == 3  # pressed on the wall and against the socket's side
     assert filt.recoveries_ == 0
     assert np.all(hpd < TWO_SIGMA_MASS)
-    assert abs(filt.belief().map_position[1] - path.positions[-1, 1]) <= RES
+    # The sticky mode (default) sits on a cell holding ≥ 0.8 of the peak, within two cells of the truth;
+    # the centroid rule's mode (the peak cell nearest the tied set's centre) within one.
+    sticky = filt.belief().map_position
+    assert filt.density_at(sticky) >= 0.8 * filt.pdf.max() / filt.grid.cell_volume * (1 - 1e-9)
+    assert abs(sticky[1] - path.positions[-1, 1]) <= 2 * RES
+    _, centroid, _ = replay(world, grid, [0.03, -0.08, 0.0], moves, prior, mode="centroid")
+    assert abs(centroid.belief().map_position[1] - path.positions[-1, 1]) <= RES
 
 
 @pytest.mark.parametrize("frac", [0.4, 0.9, 0.99])

@@ -12,11 +12,17 @@ BOX = Box([0.40, -0.40, 0.05], [0.50, 0.40, 0.20])
 def test_the_mode_is_the_map_and_the_rest_of_the_belief_stays_uniform():
     world = World.default("A")
     grid = Grid.standard()
-    uniform, peaked = PointMassFilter(world, grid), PointMassFilter(world, grid)
+    uniform, peaked = PointMassFilter(world, grid), PointMassFilter(world, grid, mode="centroid")
     uniform.reset(BOX)
     peaked.reset(uniform_with_mode(grid, BOX, np.array([0.45, 0.35, 0.125])))
     belief = peaked.belief()
     assert np.allclose(belief.map_position, [0.45, 0.35, 0.125], atol=0.0051)
+    # The sticky mode (the default) is drawn among the cells holding ≥ 0.8 of the peak: the bump's
+    # cells within about its width (1 cm) of the mode, for every seed.
+    for seed in range(5):
+        sticky = PointMassFilter(world, grid)
+        sticky.reset(uniform_with_mode(grid, BOX, np.array([0.45, 0.35, 0.125])), np.random.default_rng(seed))
+        assert np.linalg.norm(sticky.belief().map_position - [0.45, 0.35, 0.125]) <= 0.0105 + grid.resolution
     assert abs(belief.entropy - uniform.belief().entropy) < 0.01
     pdf = uniform_with_mode(grid, BOX, np.array([0.45, 0.35, 0.125]))
     inside = grid.box_slices(BOX)

@@ -15,7 +15,10 @@ def test_names_are_unique_and_in_the_order_study_all_runs_them():
     assert len(set(names)) == len(names) == len(registry.STUDIES)
     # exp1 simulates the teachers' protocol that the teachers study then reports on.
     assert names.index("exp1") < names.index("teachers")
-    assert set(names) == {"exp1", "exp2", "exp3", "data", "generalisation", "teachers", "toy2d", "connection"}
+    assert set(names) == {"exp1", "exp2", "exp3", "data", "generalisation", "teachers", "toy2d", "connection",
+                          "ablation"}
+    # `study all` runs every study but the ablation (a study of our modelling choices, not the thesis's).
+    assert registry.all_names() == tuple(n for n in names if n != "ablation")
 
 
 @pytest.mark.parametrize("name", registry.names())

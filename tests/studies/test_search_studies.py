@@ -98,9 +98,13 @@ def test_conditions_of_the_studies():
     for condition in (case1, case2, generalisation.conditions()[-1]):
         # The believed start is the most likely state, and the truth lies in the prior's support.
         assert condition.prior.contains(np.array(condition.start))
-        pmf = PointMassFilter(World.default("A"), grid)
+        pmf = PointMassFilter(World.default("A"), grid, mode="centroid")
         pmf.reset(condition.prior_on(grid))
         assert np.allclose(pmf.belief().map_position, condition.believed, atol=0.006)
+        # The sticky mode is drawn among the cells within 0.8 of the bump's peak: within its 1 cm width.
+        sticky = PointMassFilter(World.default("A"), grid)
+        sticky.reset(condition.prior_on(grid), np.random.default_rng(0))
+        assert np.linalg.norm(sticky.belief().map_position - condition.believed) <= 0.0105 + grid.resolution
     assert isinstance(exp1.conditions()[0].prior_on(grid), Box)
     with pytest.raises(ValueError, match="believed start"):
         Condition("bad", start(0.0), believed=(0.2, 0.0, 0.1))
