@@ -70,13 +70,16 @@ def test_teachers_bags_then_import_round_trip(protocol, tmp_path, capsys, fmt):
     from pbdpomdp.estimation import PointMassFilter
     from pbdpomdp.world import World
 
-    direct = imported[1].replace(belief=None).with_beliefs(PointMassFilter(World.default("B"), active_threshold=1e-13))
+    # (demonstration i is replayed from seed i: the sticky mode's draws)
+    seed = lambda: np.random.default_rng(1)  # noqa: E731
+    direct = imported[1].replace(belief=None).with_beliefs(PointMassFilter(World.default("B"), active_threshold=1e-13),
+                                                            rng=seed())
     np.testing.assert_allclose(imported[1].belief, direct.belief)
     assert imported.meta["beliefs"]["active_threshold"] == 1e-13
     whole = tmp_path / "whole.npz"
     assert main(["import", str(out), "--out", str(whole), "--active-threshold", "0"]) == 0
     np.testing.assert_allclose(DemoSet.load(whole)[1].belief,
-                               direct.with_beliefs(PointMassFilter(World.default("B"))).belief)
+                               direct.with_beliefs(PointMassFilter(World.default("B")), rng=seed()).belief)
 
 
 def test_import_reports_bad_files_and_writes_the_good_ones(tmp_path, capsys):
