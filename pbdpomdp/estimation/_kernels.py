@@ -11,11 +11,12 @@ the trapezoid weights ¼, ½, ¼ per axis, over the points where the plug fits (
 not).
 
 Motion (§4.3, motion model p(x_t | x_{t−1}, ẋ_t)) is applied as
-* ``shift_blocked``: every cell's mass moves one cell along the step unless the target is solid or
-  outside the grid, in which case it stays (the plug is stopped by the surface, as in the simulator);
+* ``shift_blocked_by``: every cell's mass moves n cells along an axis in one pass, unless a solid or a
+  closed border stops it first, where it stays (the plug is stopped by the surface, as in the
+  simulator); across an open border it leaves the grid;
 * ``diffuse_blocked``: one 7-point diffusion pass (a fraction a to each of the six neighbours,
-  variance 2a cells² per axis); the part that would enter a solid or leave the grid stays in its
-  cell. Both conserve mass exactly.
+  variance 2a cells² per axis); the part that would enter a solid or cross a closed border stays in its
+  cell, the part sent across an open border leaves. Both conserve the mass that stays.
 """
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ from numba import njit
 
 __all__ = [
     "expand_bbox", "blocked_neighbours", "zero_outside",
-    "shift_blocked", "shift_blocked_numpy",
+    "shift_blocked_by", "shift_blocked_by_numpy",
     "diffuse_blocked", "diffuse_blocked_numpy",
     "multiply_total", "multiply_total_numpy",
     "scale_crop", "scale_crop_numpy",
@@ -49,50 +50,6 @@ def expand_bbox(bbox, shape, pad):
 
 
 # ---------------------------------------------------------------------------------------------
-@njit(cache=True)
-def shift_blocked(src, dst, free, blocked, di, dj, dk, bbox):
-    """Shift the mass of ``src`` by one cell along (di, dj, dk) into ``dst``, blocked by solids.
-
-    ``blocked[c]`` is 1 where the cell c + (di, dj, dk) is solid or off the grid (the mass of c stays).
-    ``dst`` is written over ``bbox`` grown by one cell; ``src`` must be zero on solid cells.
-    Returns the mass that was blocked.
-    """
-    nx, ny, nz = src.shape
-    region = expand_bbox(bbox, np.array([nx, ny, nz]), 1)
-    held = 0.0
-    for i in range(region[0], region[1]):
-        si = i - di
-        for j in range(region[2], region[3]):
-            sj = j - dj
-            for k in range(region[4], region[5]):
-                sk = k - dk
-                arriving = 0.0
-                if 0 <= si < nx and 0 <= sj < ny and 0 <= sk < nz:
-                    arriving = src[si, sj, sk] * free[i, j, k]
-                kept = src[i, j, k] * blocked[i, j, k]
-                held += kept
-                dst[i, j, k] = arriving + kept
-    return held
-
-
-def shift_blocked_numpy(src, dst, free, blocked, di, dj, dk, bbox):
-    """NumPy twin of :func:`shift_blocked` (a scatter of every cell's mass to its target; mass whose
-    target is off the grid and not blocked leaves it)."""
-    shape = np.array(src.shape)
-    region = expand_bbox_numpy(bbox, shape, 1)
-    dst[region[0]:region[1], region[2]:region[3], region[4]:region[5]] = 0.0
-    inside = np.zeros(src.shape, dtype=bool)
-    inside[bbox[0]:bbox[1], bbox[2]:bbox[3], bbox[4]:bbox[5]] = True
-    index = np.argwhere(inside & (src != 0.0))
-    target = index + np.array([di, dj, dk])
-    kept = blocked[tuple(index.T)] != 0
-    moves = ~kept & np.all((target >= 0) & (target < shape), axis=1)
-    mass = src[tuple(index.T)]
-    np.add.at(dst, tuple(target[moves].T), mass[moves])
-    np.add.at(dst, tuple(index[kept].T), mass[kept])
-    return float(mass[kept].sum())
-
-
 def expand_bbox_numpy(bbox, shape, pad):
     """NumPy twin of :func:`expand_bbox`."""
     bbox = np.asarray(bbox, dtype=np.int64)
@@ -110,6 +67,103 @@ def blocked_neighbours(free, di, dj, dk, beyond=None):
     nx, ny, nz = free.shape
     target = padded[1 + di:1 + di + nx, 1 + dj:1 + dj + ny, 1 + dk:1 + dk + nz]
     return np.ascontiguousarray(~target).astype(np.uint8)
+
+
+@njit(cache=True)
+def _at(axis, t, p, q):
+    """The (i, j, k) index of position ``t`` along ``axis`` on the line (p, q) of the other two axes."""
+    if axis == 0:
+        return t, p, q
+    if axis == 1:
+        return p, t, q
+    return p, q, t
+
+
+@njit(cache=True)
+def shift_blocked_by(src, dst, blocked, axis, sign, cells, bbox):
+    """Shift the mass of ``src`` by ``cells`` (≥ 1) cells along ``axis`` (``sign`` ±1) into ``dst``, in
+    one pass whatever ``cells``: each cell's mass moves until it has gone ``cells`` cells or the next
+    cell is blocked, where it stays at the surface; mass carried across an open border leaves the grid.
+
+    ``blocked[c]`` is 1 where c's neighbour along the move is solid or a closed border (the motion
+    model's table for this axis and direction); ``src`` must be zero on solid cells. ``dst`` is written
+    over ``bbox`` grown by ``cells`` cells (clipped). Returns (held, left): the mass stopped short by a
+    surface and the mass that left the grid.
+    """
+    shape = np.array(src.shape)
+    region = expand_bbox(bbox, shape, cells)
+    for i in range(region[0], region[1]):
+        for j in range(region[2], region[3]):
+            for k in range(region[4], region[5]):
+                dst[i, j, k] = 0.0
+    n = shape[axis]
+    a1, a2 = (1, 2) if axis == 0 else ((0, 2) if axis == 1 else (0, 1))
+    lo, hi = bbox[2 * axis], bbox[2 * axis + 1]
+    held = 0.0
+    left = 0.0
+    for p in range(bbox[2 * a1], bbox[2 * a1 + 1]):
+        for q in range(bbox[2 * a2], bbox[2 * a2 + 1]):
+            stop = -1  # the nearest blocked position at or ahead of t along the move, -1 if none yet
+            if sign > 0:
+                for t in range(min(n - 1, hi - 1 + cells), lo - 1, -1):
+                    i, j, k = _at(axis, t, p, q)
+                    if blocked[i, j, k]:
+                        stop = t
+                    if t < hi:
+                        mass = src[i, j, k]
+                        if mass != 0.0:
+                            dest = t + cells
+                            if stop >= 0 and stop < dest:
+                                dest = stop
+                                held += mass
+                            if dest >= n:
+                                left += mass
+                            else:
+                                i, j, k = _at(axis, dest, p, q)
+                                dst[i, j, k] += mass
+            else:
+                for t in range(max(0, lo - cells), hi):
+                    i, j, k = _at(axis, t, p, q)
+                    if blocked[i, j, k]:
+                        stop = t
+                    if t >= lo:
+                        mass = src[i, j, k]
+                        if mass != 0.0:
+                            dest = t - cells
+                            if stop >= 0 and stop > dest:
+                                dest = stop
+                                held += mass
+                            if dest < 0:
+                                left += mass
+                            else:
+                                i, j, k = _at(axis, dest, p, q)
+                                dst[i, j, k] += mass
+    return held, left
+
+
+def shift_blocked_by_numpy(src, dst, blocked, axis, sign, cells, bbox):
+    """NumPy twin of :func:`shift_blocked_by` (every cell's mass walked step by step)."""
+    shape = np.array(src.shape)
+    region = expand_bbox_numpy(bbox, shape, cells)
+    dst[region[0]:region[1], region[2]:region[3], region[4]:region[5]] = 0.0
+    inside = np.zeros(src.shape, dtype=bool)
+    inside[bbox[0]:bbox[1], bbox[2]:bbox[3], bbox[4]:bbox[5]] = True
+    index = np.argwhere(inside & (src != 0.0))
+    mass = src[tuple(index.T)]
+    position = index.copy()
+    moving = np.ones(len(index), dtype=bool)
+    gone = np.zeros(len(index), dtype=bool)
+    for _ in range(cells):
+        stopped = moving & (blocked[tuple(position.T)] != 0)
+        moving &= ~stopped
+        position[moving, axis] += sign
+        off = moving & ((position[:, axis] < 0) | (position[:, axis] >= shape[axis]))
+        gone |= off
+        moving &= ~off
+        position[off, axis] -= sign  # (kept on the grid for the indexing above; its mass is gone)
+    held = ~gone & (np.abs(position[:, axis] - index[:, axis]) < cells)
+    np.add.at(dst, tuple(position[~gone].T), mass[~gone])
+    return float(mass[held].sum()), float(mass[gone].sum())
 
 
 @njit(cache=True)

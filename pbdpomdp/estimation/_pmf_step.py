@@ -158,31 +158,32 @@ def _shape(pdfs):
 
 
 @njit(cache=True)
-def shift(state, model, params, axis, sign):
-    """Move the masses one cell along ``axis`` (``sign`` ±1); returns the fraction blocked by surfaces.
+def shift(state, model, params, axis, sign, cells=1):
+    """Move the masses ``cells`` cells along ``axis`` (``sign`` ±1) in one pass; returns the fraction
+    stopped short by surfaces (mass carried across an open border leaves the grid, counted in LEFT).
 
-    When nothing was blocked the density moved rigidly, so a cached belief moves with it.
+    When nothing was stopped or left the density moved rigidly, so a cached belief moves with it.
     """
     pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
-    free, blocked = model[0], model[1]
     which = flags[WHICH]
-    step = np.zeros(3, dtype=np.int64)
-    step[axis] = sign
     valid = flags[CACHE_VALID]
-    table = blocked[axis, 1 if sign > 0 else 0]
-    if params[OPEN_BORDER] != 0.0:  # the mass in the border plane the shift crosses leaves the grid
-        scal[LEFT] += K.border_mass(pdfs[which], bbox, axis, 1 if sign > 0 else 0, table)
-    if flags[MODE_VALID]:  # the sticky mode moves with its cell's mass
-        target = mode[axis] + sign
-        if table[mode[0], mode[1], mode[2]] == 0 and 0 <= target < pdfs.shape[axis + 1]:
+    table = model[1][axis, 1 if sign > 0 else 0]
+    n = pdfs.shape[axis + 1]
+    if flags[MODE_VALID]:  # the sticky mode moves with its cell's mass (and stays when that leaves)
+        for _ in range(cells):
+            target = mode[axis] + sign
+            if table[mode[0], mode[1], mode[2]] != 0 or not 0 <= target < n:
+                break
             mode[axis] = target
-    held = K.shift_blocked(pdfs[which], pdfs[1 - which], free, table, step[0], step[1], step[2], bbox)
+    held, left = K.shift_blocked_by(pdfs[which], pdfs[1 - which], table, axis, sign, cells, bbox)
+    scal[LEFT] += left
     _changed(flags, pressed)
     flags[WHICH] = 1 - which
-    _grow(bbox, _shape(pdfs), params)
-    if held == 0.0 and valid:
-        cache[C_MAP + axis] += sign * params[RES]
-        cache[C_MEAN + axis] += sign * params[RES]
+    if params[ACTIVE_THRESHOLD] > 0:
+        bbox[:] = K.expand_bbox(bbox, _shape(pdfs), cells)
+    if held == 0.0 and left == 0.0 and valid:
+        cache[C_MAP + axis] += sign * cells * params[RES]
+        cache[C_MEAN + axis] += sign * cells * params[RES]
         flags[CACHE_VALID] = 1
     return held
 
@@ -209,6 +210,16 @@ def diffuse(state, model, params, variance):
 
 # -- predict -----------------------------------------------------------------------------------
 @njit(cache=True)
+def whole_cells(offset, sign):
+    """Whole cells the sub-cell ``offset`` (cells) carries along ``sign``: the shifts that bring it back
+    into [−0.5, 0.5)."""
+    if sign > 0:
+        return int(math.floor(offset - 0.5)) + 1 if offset >= 0.5 else 0
+    return int(math.ceil(-0.5 - offset)) if offset < -0.5 else 0
+
+
+
+@njit(cache=True)
 def predict(state, model, params, dx, dy, dz, variance):
     """Motion update by the displacement (dx, dy, dz) m with noise ``variance`` m² per axis.
 
@@ -233,17 +244,21 @@ def predict(state, model, params, dx, dy, dz, variance):
         if flags[SENSED] and math.sqrt(cx * cx + cy * cy + cz * cz) >= params[CONV_EVERY]:
             scal[PENDING] += params[CONV_VARIANCE] / (res * res)
             scal[CONV_X], scal[CONV_Y], scal[CONV_Z] = 0.0, 0.0, 0.0
+    shape = _shape(pdfs)
     for axis in range(3):
+        if abs(offset[axis]) > shape[axis] + 1:
+            raise ValueError("the displacement carries the belief beyond the whole grid")
         for sign in (1, -1):
             side = 1 if sign > 0 else 0
-            while (offset[axis] >= 0.5) if sign > 0 else (offset[axis] < -0.5):
-                if pressed[axis, side] or shift(state, model, params, axis, sign) > 0.5:
-                    # Most of the mass is pressed against a surface and did not move: it stays at the
+            cells = whole_cells(offset[axis], sign)
+            if cells > 0:
+                if pressed[axis, side] or shift(state, model, params, axis, sign, cells) > 0.5:
+                    # Most of the mass is pressed against a surface and stopped short: it stays at the
                     # surface (the cell's boundary), rather than a cell beyond it.
                     pressed[axis, side] = True
                     offset[axis] = sign * PRESSED_OFFSET
-                    break
-                offset[axis] -= sign
+                else:
+                    offset[axis] -= sign * cells
     pending = scal[PENDING]
     if pending > 0 and pending >= params[NOISE_BATCH]:
         diffuse(state, model, params, pending)
@@ -519,30 +534,26 @@ def _changed_numpy(flags, pressed):
     pressed[...] = False
 
 
-def shift_numpy(state, model, params, axis, sign):
+def shift_numpy(state, model, params, axis, sign, cells=1):
     """NumPy twin of :func:`shift`."""
     pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
     which = int(flags[WHICH])
-    step = [0, 0, 0]
-    step[axis] = sign
     valid = flags[CACHE_VALID]
     table = model[1][axis, 1 if sign > 0 else 0]
-    if params[OPEN_BORDER]:
-        plane = [slice(bbox[2 * a], bbox[2 * a + 1]) for a in range(3)]
-        edge = pdfs.shape[axis + 1] - 1 if sign > 0 else 0
-        if bbox[2 * axis] <= edge < bbox[2 * axis + 1]:
-            plane[axis] = slice(edge, edge + 1)
-            scal[LEFT] += float((pdfs[which][tuple(plane)] * (table[tuple(plane)] == 0)).sum())
-    if flags[MODE_VALID] and table[tuple(mode)] == 0 and 0 <= mode[axis] + sign < pdfs.shape[axis + 1]:
-        mode[axis] += sign
-    held = K.shift_blocked_numpy(pdfs[which], pdfs[1 - which], model[0], table, *step, bbox)
+    if flags[MODE_VALID]:
+        for _ in range(cells):
+            if table[tuple(mode)] != 0 or not 0 <= mode[axis] + sign < pdfs.shape[axis + 1]:
+                break
+            mode[axis] += sign
+    held, left = K.shift_blocked_by_numpy(pdfs[which], pdfs[1 - which], table, axis, sign, cells, bbox)
+    scal[LEFT] += left
     _changed_numpy(flags, pressed)
     flags[WHICH] = 1 - which
     if params[ACTIVE_THRESHOLD] > 0:
-        bbox[:] = K.expand_bbox_numpy(bbox, np.array(pdfs.shape[1:]), 1)
-    if held == 0.0 and valid:
-        cache[C_MAP + axis] += sign * params[RES]
-        cache[C_MEAN + axis] += sign * params[RES]
+        bbox[:] = K.expand_bbox_numpy(bbox, np.array(pdfs.shape[1:]), cells)
+    if held == 0.0 and left == 0.0 and valid:
+        cache[C_MAP + axis] += sign * cells * params[RES]
+        cache[C_MEAN + axis] += sign * cells * params[RES]
         flags[CACHE_VALID] = 1
     return held
 
@@ -561,14 +572,17 @@ def predict_numpy(state, model, params, dx, dy, dz, variance):
             scal[PENDING] += params[CONV_VARIANCE] / res**2
             scal[CONV_X:CONV_Z + 1] = 0.0
     for axis in range(3):
+        if abs(offset[axis]) > pdfs.shape[axis + 1] + 1:
+            raise ValueError("the displacement carries the belief beyond the whole grid")
         for sign in (1, -1):
             side = 1 if sign > 0 else 0
-            while (offset[axis] >= 0.5) if sign > 0 else (offset[axis] < -0.5):
-                if pressed[axis, side] or shift_numpy(state, model, params, axis, sign) > 0.5:
+            cells = whole_cells(offset[axis], sign)
+            if cells > 0:
+                if pressed[axis, side] or shift_numpy(state, model, params, axis, sign, cells) > 0.5:
                     pressed[axis, side] = True
                     offset[axis] = sign * PRESSED_OFFSET
-                    break
-                offset[axis] -= sign
+                else:
+                    offset[axis] -= sign * cells
     pending = scal[PENDING]
     if pending > 0 and pending >= params[NOISE_BATCH]:
         _changed_numpy(flags, pressed)

@@ -24,8 +24,9 @@ the whole density. Recursion, per measured velocity ẋ_t and feature ỹ_t:
   plug has moved ``measurement_length`` (default half a cell) carries no new information and is
   skipped (log evidence 0); a changed feature is always applied.
   When no cell holding mass explains ỹ (their prior mass is below ``recover_threshold``), the filter
-  recovers: it widens the density by diffusion (``recovery_std``, doubling) until 1 % of the mass
-  explains ỹ, else restarts from the cells that explain ỹ; each recovery is logged and counted.
+  recovers: it widens the density by a blur (``recovery_std``, ×4 each try) until 1 % of the mass
+  explains ỹ, else restarts from the cells that explain ỹ; each recovery is counted, the first five of
+  an episode logged and the rest summed up in one line at its end (:meth:`PointMassFilter.log_summary`).
 * the grid's border — open by default (``border="open"``): mass the measured motion carries across it
   leaves the grid (counted in ``left_mass_``) and the rest is renormalised; a plug at the border of the
   search world's workspace is stopped and measures no motion, so that mass stood for positions the
@@ -70,21 +71,35 @@ log = logging.getLogger(__name__)
 #: Default τ of the active-region variant ("pmf-active").
 ACTIVE_THRESHOLD = 1e-13
 _RECOVERY_TARGET = 0.01  # prior mass that must explain a measurement after a recovery's spreading
+LOGGED_RECOVERIES = 5  # recoveries logged per episode; the rest are counted (PointMassFilter.log_summary)
 
 
 def _blur(pdf: np.ndarray, bbox: np.ndarray, sigma: float, out: np.ndarray) -> None:
-    """``out[...] = ndimage.gaussian_filter(pdf, sigma, mode="constant", truncate=3.0)`` for a ``pdf`` that
-    is zero outside the index box ``bbox``, filtering only that box grown by the filter's radius.
+    """``out`` = ``pdf`` blurred by about a Gaussian of standard deviation ``sigma`` cells per axis: three
+    passes of box filters of odd widths w (variance (w² − 1) / 12 each) whose variances sum to at least
+    σ² and at most (2σ + 2) / 3 cells² more (zero beyond the grid).
 
-    The same floats: every output cell of the grown box sees the same input values (zeros beyond the
-    box, as beyond the grid in the constant mode) in every axis pass, and the cells beyond it are
-    exactly zero in the whole-grid filter.
+    A box pass costs O(cells) whatever its width (a running sum), so a recovery's wide blurs cost no
+    more than its narrow ones (an exact Gaussian of σ = 64 cells took 0.3 s on the standard grid). Only
+    ``bbox`` grown by the blur's reach is filtered: ``pdf`` is zero outside ``bbox``.
     """
-    radius = int(3.0 * float(sigma) + 0.5) + 1  # gaussian_filter1d's int(truncate * sd + 0.5), and a cell
-    view = tuple(slice(max(int(bbox[2 * a]) - radius, 0), min(int(bbox[2 * a + 1]) + radius, n))
+    target = sigma * sigma
+    base = 2 * int((math.sqrt(4.0 * target + 1.0) - 1.0) // 2) + 1  # the widest odd w with 3 passes ≤ σ²
+    widths = [base, base, base]
+    for i in range(3):  # widen one pass at a time until the variance reaches σ²
+        if sum((w * w - 1) / 12.0 for w in widths) >= target:
+            break
+        widths[i] += 2
+    reach = sum(w // 2 for w in widths) + 1
+    view = tuple(slice(max(int(bbox[2 * a]) - reach, 0), min(int(bbox[2 * a + 1]) + reach, n))
                  for a, n in enumerate(pdf.shape))
+    blurred = pdf[view]
+    for axis in range(3):
+        for width in widths:
+            if width > 1:
+                blurred = ndimage.uniform_filter1d(blurred, width, axis=axis, mode="constant")
     out[...] = 0.0
-    out[view] = ndimage.gaussian_filter(pdf[view], sigma, mode="constant", truncate=3.0)
+    out[view] = np.maximum(blurred, 0.0)  # (the running sums' round-off can dip a hair below zero)
 
 
 class PointMassFilter:
@@ -216,9 +231,12 @@ class PointMassFilter:
         self._flags[S.LAST_FEATURE] = -1
         self._scal[S.TOTAL] = 1.0
         S.normalise(self._state(), self._model(), self.kernel_params(), 0)
+        if getattr(self, "recoveries_", 0):
+            self.log_summary()  # of the episode that ends here
         self.recoveries_ = 0
         self.ignored_ = 0  # readings no cell of the grid can explain
         self._ignored_warned = False
+        self._summary_logged = False
         self._scal[S.LOG_EVIDENCE] = 0.0
 
     def predict(self, velocity: np.ndarray, dt: float) -> None:
@@ -227,6 +245,10 @@ class PointMassFilter:
         dt = check_dt(dt)
         self._require_reset()
         displacement = velocity * dt
+        extent = self.grid.upper - self.grid.lower
+        if np.any(np.abs(displacement) > extent):
+            raise ValueError(f"the displacement {displacement.tolist()} m (velocity × dt = {dt:g} s) carries the "
+                             f"belief beyond the whole grid ({extent.tolist()} m): split the interval or reset")
         dx, dy, dz = displacement.tolist()
         motion = self.motion
         if type(motion) is MotionModel:
@@ -284,11 +306,17 @@ class PointMassFilter:
             raise ValueError(f"replay needs finite velocity (N, 3) and dt (N,) for N = {n} features")
         if np.any(dt < 0) or np.any((features < 0) | (features > 31)):
             raise ValueError("replay needs dt >= 0 and feature codes in 0..31")
+        extent = self.grid.upper - self.grid.lower
+        beyond = np.flatnonzero(np.any(np.abs(velocity * dt[:, None]) > extent, axis=1))
+        if len(beyond):
+            raise ValueError(f"sample {beyond[0]}: the displacement velocity × dt carries the belief beyond the "
+                             f"whole grid ({extent.tolist()} m): split the recording there")
         (state, model, params), noise = kernel
         out, cursor = np.empty((n, 4)), np.zeros(2, dtype=np.int64)
         while True:
             status = S.replay(state, model, params, noise, velocity, dt, features, out, cursor)
             if status == S.BELIEF_OK:
+                self.log_summary()
                 return out
             feature = int(features[cursor[0]])
             if status == S.NEED_TABLE:
@@ -467,20 +495,22 @@ class PointMassFilter:
         pdf, res = self._pdf, self.grid.resolution
         std = self.recovery_std
         diagonal = float(np.linalg.norm(self.grid.upper - self.grid.lower))
-        while std <= diagonal:
+        while std <= diagonal:  # at most ⌈log4(diagonal / recovery_std)⌉ + 1 blurs: 3 on the standard grid
             # A wide Gaussian blur (not blocked by solids, which are then emptied): a rare, coarse step.
             _blur(prior, prior_bbox, std / res, pdf)
             pdf *= self.cells_.free
             self.bbox_[:] = full_bbox(self.grid)
             total, explained = K.multiply_total(pdf, likelihood, explain_level, self.bbox_)
             if explained >= _RECOVERY_TARGET:
-                log.info("feature %d unexplained by the belief: recovered by spreading it by %.3f m", feature, std)
+                self._log_recovery("feature %d unexplained by the belief: recovered by spreading it by %.3f m",
+                                   feature, std)
                 return total
             self._restore(prior, prior_bbox)
-            std *= 2.0
+            std *= 4.0
         explains = self.cells_.explained(feature)
         if explains.sum() > 0:
-            log.info("feature %d unexplained by the belief: restarted from the cells that explain it", feature)
+            self._log_recovery("feature %d unexplained by the belief: restarted from the cells that explain it",
+                               feature)
             pdf[...] = explains * likelihood
             self.bbox_[:] = full_bbox(self.grid)
             return float(pdf.sum())
@@ -491,6 +521,21 @@ class PointMassFilter:
         self.ignored_ += 1
         self._restore(prior, prior_bbox)
         return float(pdf.sum())
+
+    def _log_recovery(self, message: str, *args) -> None:
+        """Log the first LOGGED_RECOVERIES recoveries of an episode; count the rest (:meth:`log_summary`)."""
+        if self.recoveries_ <= LOGGED_RECOVERIES:
+            log.info(message + ("" if self.recoveries_ < LOGGED_RECOVERIES else " (further recoveries of this "
+                                "episode are counted, not logged)"), *args)
+
+    def log_summary(self) -> None:
+        """Log, once, how many recoveries of this episode were not logged (called at the next reset and at
+        the end of a replay)."""
+        unlogged = self.recoveries_ - LOGGED_RECOVERIES
+        if unlogged > 0 and not self._summary_logged:
+            log.info("%d further recoveries not logged (%d in this episode, %d readings ignored)", unlogged,
+                     self.recoveries_, self.ignored_)
+            self._summary_logged = True
 
     def _restore(self, pdf: np.ndarray, bbox: np.ndarray) -> None:
         self._pdf[...] = pdf

@@ -25,18 +25,32 @@ def grids(draw):
 STEPS = [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)]
 
 
-@settings(max_examples=60, deadline=None)
-@given(grids(), st.sampled_from(STEPS))
-def test_shift_matches_twin_and_conserves_mass(case, step):
-    pdf, free, bbox, _ = case
-    blocked = K.blocked_neighbours(free, *step)
+@settings(max_examples=80, deadline=None)
+@given(grids(), st.sampled_from(STEPS), st.integers(1, 9), st.booleans())
+def test_shift_by_n_cells_matches_twin_and_conserves_mass(case, step, cells, open_border):
+    """n cells in one pass: the kernel is its twin (a step-by-step walk), the mass is kept or counted as
+    left, nothing lands on a solid cell, and n = 1 on a closed border is the one-cell shift (a cell's
+    mass moves to its neighbour unless that is solid or off the grid)."""
+    pdf, free, bbox, rng = case
+    beyond = None
+    if open_border:
+        beyond = rng.random(tuple(n + 2 for n in pdf.shape)) > 0.5
+    blocked = K.blocked_neighbours(free, *step, beyond)
+    axis, sign = int(np.flatnonzero(step)[0]), int(sum(step))
     a, b = np.zeros_like(pdf), np.zeros_like(pdf)
-    held_a = K.shift_blocked(pdf, a, free, blocked, *step, bbox)
-    held_b = K.shift_blocked_numpy(pdf, b, free, blocked, *step, bbox)
+    held_a, left_a = K.shift_blocked_by(pdf, a, blocked, axis, sign, cells, bbox)
+    held_b, left_b = K.shift_blocked_by_numpy(pdf, b, blocked, axis, sign, cells, bbox)
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-10)
-    assert abs(held_a - held_b) < 1e-10
-    assert abs(a.sum() - pdf.sum()) < 1e-10
+    assert abs(held_a - held_b) < 1e-10 and abs(left_a - left_b) < 1e-10
+    assert abs(a.sum() + left_a - pdf.sum()) < 1e-10
     assert np.all(a[~free] == 0.0)
+    if not open_border:
+        assert left_a == 0.0
+        if cells == 1:
+            expected = np.where(blocked == 1, pdf, 0.0)
+            moved = np.where(blocked == 1, 0.0, pdf)
+            expected += np.roll(moved, sign, axis=axis)  # (nothing wraps: off-grid targets are blocked)
+            np.testing.assert_allclose(a, expected, rtol=0, atol=1e-15)
 
 
 @settings(max_examples=60, deadline=None)

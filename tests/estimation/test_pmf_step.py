@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from pbdpomdp.estimation import ACTIVE_THRESHOLD, Grid, PointMassFilter
+from pbdpomdp.estimation.models import MotionModel
 from pbdpomdp.estimation import _pmf_step as S
 from pbdpomdp.io.dataset import Demonstration
 from pbdpomdp.world import Box, World
@@ -240,3 +241,38 @@ def test_the_open_border_keeps_the_mass_against_a_wall_behind_it_and_the_twins_a
             assert fast[4][S.LEFT] < 1e-12 and abs(fast[0][fast[5][S.WHICH]].sum() - 1.0) < 1e-12
     assert fast[4][S.LEFT] > 0.05  # then 4 cm toward +y: the +y border (y = 0.1) let mass out
     assert abs(fast[0][fast[5][S.WHICH]].sum() - 1.0) < 1e-9 and fast[4][S.RESTARTS] == 0
+
+
+@pytest.mark.parametrize("dt", [1e4, 1e5, 1e6])
+def test_a_huge_dt_is_one_pass_per_axis_or_a_clear_refusal(dt):
+    """predict(v, dt) carries the whole cells of v·dt in one pass per axis: a 10 cm move in one call moves
+    a free-space density rigidly by 10 cm (what 20 calls of 5 mm do); beyond the whole grid it refuses."""
+    grid = Grid([0.05, -0.2, -0.2], [0.3, 0.2, 0.2], 0.01)
+    box = Box([0.1, -0.05, -0.05], [0.15, 0.0, 0.0])
+    one, many = (PointMassFilter(World.default("A"), grid, mode="centroid", motion=MotionModel(0.0)) for _ in "ab")
+    one.reset(box)
+    many.reset(box)
+    one.predict(np.array([0.0, 0.1 / dt, 0.0]), dt)
+    for _ in range(20):
+        many.predict(np.array([0.0, 0.5, 0.0]), 0.01)
+    np.testing.assert_allclose(one.pdf, many.pdf, rtol=0, atol=1e-15)
+    assert one.belief().mean[1] == pytest.approx(box.lower[1] / 2 + box.upper[1] / 2 + 0.1, abs=1e-9)
+    with pytest.raises(ValueError, match="beyond the whole grid"):
+        one.predict(np.array([0.0, 1.0 / dt, 0.0]), dt)  # 1 m: more than the grid's 0.4 m
+
+
+def test_a_move_of_many_cells_into_the_wall_stops_at_it_and_the_twins_agree():
+    """A 6 cm move toward the wall in one call: the mass stops at the wall's face (pressed), the kernel and
+    its twin agree, and the sticky mode is carried to the face with it."""
+    grid = Grid([0.0, -0.1, -0.1], [0.1, 0.1, 0.1], 0.01)
+    filt = PointMassFilter(World.default("A"), grid, motion=MotionModel(0.0))
+    filt.reset(Box([0.03, 0.06, -0.02], [0.06, 0.09, 0.02]), np.random.default_rng(3))  # beside the socket
+    filt.belief()  # draws the sticky mode
+    model, params = filt._model(), filt.kernel_params()
+    fast, slow = copy_state(filt), copy_state(filt)
+    S.predict(fast, model, params, -0.06, 0.0, 0.0, 0.0)
+    S.predict_numpy(slow, model, params, -0.06, 0.0, 0.0, 0.0)
+    assert_states_close(fast, slow)
+    pdf = fast[0][fast[5][S.WHICH]]
+    assert abs(pdf.sum() - 1.0) < 1e-12 and pdf[0].sum() == pytest.approx(1.0)  # all in the first column
+    assert fast[3][0, 0] and fast[7][0] == 0  # pressed at the wall, and the mode with it
