@@ -24,8 +24,22 @@ the whole density. Recursion, per measured velocity ẋ_t and feature ỹ_t:
   plug has moved ``measurement_length`` (default half a cell) carries no new information and is
   skipped (log evidence 0); a changed feature is always applied.
   When no cell holding mass explains ỹ (their prior mass is below ``recover_threshold``), the filter
-  recovers: it widens the density by diffusion (``recovery_std``, doubling) until 1 % of the mass
-  explains ỹ, else restarts from the cells that explain ỹ; each recovery is logged and counted.
+  recovers: it widens the density by a blur (``recovery_std``, ×4 each try) until 1 % of the mass
+  explains ỹ, else restarts from the cells that explain ỹ; each recovery is counted, the first five of
+  an episode logged and the rest summed up in one line at its end (:meth:`PointMassFilter.log_summary`).
+* the grid's border — open by default (``border="open"``): mass the measured motion carries across it
+  leaves the grid (counted in ``left_mass_``) and the rest is renormalised; a plug at the border of the
+  search world's workspace is stopped and measures no motion, so that mass stood for positions the
+  measurement rules out. ``border="wall"`` (before) kept it at the border, where it piled up (a 6 cm
+  sideways move of the uniform prior left the border column at twice the interior density).
+* compression — b = [x̂, H] with H the entropy of the Gaussian of the density's covariance and x̂ by the
+  ``mode`` rule: "sticky" (default, the authors' ``ModeBeliefCompress``: drawn at random with the
+  filter's own generator, carried with the mass, kept while its cell holds ≥ 0.8 of the peak, else
+  drawn again), "centroid" (the peak cell nearest the tied set's centroid: a flat belief's centre) or
+  "argmax" (the first peak cell). See :mod:`pbdpomdp.estimation._pmf_step`.
+* motion noise — :class:`~pbdpomdp.estimation.models.MotionModel` (q‖ẋ dt‖, above) or the authors'
+  :class:`~pbdpomdp.estimation.models.ConvolutionMotionModel` (a fixed kernel every 3 cm after the
+  first contact), an ablation.
 * optional active region — with ``active_threshold`` τ > 0 the work is limited to the bounding box of
   the cells holding at least τ, and the mass outside it (every such cell holds less than τ) is dropped;
   with τ = 1e-13 at most 2.5e-8 per update on the standard grid. The authors cropped their grid alike.
@@ -43,7 +57,7 @@ from pbdpomdp.estimation import _kernels as K
 from pbdpomdp.estimation import _pmf_step as S
 from pbdpomdp.estimation.base import Belief, Grid, check_dt, check_filter_options, check_feature, check_velocity
 from pbdpomdp.estimation.compress import MAP_RTOL, full_bbox, hpd_mass
-from pbdpomdp.estimation.models import ContactLikelihood, MotionModel
+from pbdpomdp.estimation.models import ContactLikelihood, ConvolutionMotionModel, MotionModel
 from pbdpomdp.kernel_rule import overrides
 from pbdpomdp.world import PLUG_TIPS
 from pbdpomdp.world import Box, World
@@ -57,21 +71,35 @@ log = logging.getLogger(__name__)
 #: Default τ of the active-region variant ("pmf-active").
 ACTIVE_THRESHOLD = 1e-13
 _RECOVERY_TARGET = 0.01  # prior mass that must explain a measurement after a recovery's spreading
+LOGGED_RECOVERIES = 5  # recoveries logged per episode; the rest are counted (PointMassFilter.log_summary)
 
 
 def _blur(pdf: np.ndarray, bbox: np.ndarray, sigma: float, out: np.ndarray) -> None:
-    """``out[...] = ndimage.gaussian_filter(pdf, sigma, mode="constant", truncate=3.0)`` for a ``pdf`` that
-    is zero outside the index box ``bbox``, filtering only that box grown by the filter's radius.
+    """``out`` = ``pdf`` blurred by about a Gaussian of standard deviation ``sigma`` cells per axis: three
+    passes of box filters of odd widths w (variance (w² − 1) / 12 each) whose variances sum to at least
+    σ² and at most (2σ + 2) / 3 cells² more (zero beyond the grid).
 
-    The same floats: every output cell of the grown box sees the same input values (zeros beyond the
-    box, as beyond the grid in the constant mode) in every axis pass, and the cells beyond it are
-    exactly zero in the whole-grid filter.
+    A box pass costs O(cells) whatever its width (a running sum), so a recovery's wide blurs cost no
+    more than its narrow ones (an exact Gaussian of σ = 64 cells took 0.3 s on the standard grid). Only
+    ``bbox`` grown by the blur's reach is filtered: ``pdf`` is zero outside ``bbox``.
     """
-    radius = int(3.0 * float(sigma) + 0.5) + 1  # gaussian_filter1d's int(truncate * sd + 0.5), and a cell
-    view = tuple(slice(max(int(bbox[2 * a]) - radius, 0), min(int(bbox[2 * a + 1]) + radius, n))
+    target = sigma * sigma
+    base = 2 * int((math.sqrt(4.0 * target + 1.0) - 1.0) // 2) + 1  # the widest odd w with 3 passes ≤ σ²
+    widths = [base, base, base]
+    for i in range(3):  # widen one pass at a time until the variance reaches σ²
+        if sum((w * w - 1) / 12.0 for w in widths) >= target:
+            break
+        widths[i] += 2
+    reach = sum(w // 2 for w in widths) + 1
+    view = tuple(slice(max(int(bbox[2 * a]) - reach, 0), min(int(bbox[2 * a + 1]) + reach, n))
                  for a, n in enumerate(pdf.shape))
+    blurred = pdf[view]
+    for axis in range(3):
+        for width in widths:
+            if width > 1:
+                blurred = ndimage.uniform_filter1d(blurred, width, axis=axis, mode="constant")
     out[...] = 0.0
-    out[view] = ndimage.gaussian_filter(pdf[view], sigma, mode="constant", truncate=3.0)
+    out[view] = np.maximum(blurred, 0.0)  # (the running sums' round-off can dip a hair below zero)
 
 
 class PointMassFilter:
@@ -103,6 +131,18 @@ class PointMassFilter:
     measurement_length : float, optional
         Travel (metres) after which a repeated feature counts as a new measurement (default: half a
         cell); 0 applies every measurement.
+    mode : {"sticky", "centroid", "argmax"}
+        How the most likely state of the compressed belief is chosen (:mod:`~pbdpomdp.estimation._pmf_step`,
+        "Mode rules"): "sticky" (default) is the authors' rule — drawn at random (the filter's generator,
+        seeded from the one given to :meth:`reset`), carried with the mass, kept while its cell holds at
+        least ``sticky_keep`` of the peak; "centroid" breaks ties toward the tied set's centre (a flat
+        belief's centre: the default before); "argmax" takes the first peak cell.
+    sticky_keep : float
+        The sticky mode's keep fraction (0.8, the authors').
+    border : {"open", "wall"}
+        "open" (default): mass moved across the grid's border leaves the grid (it stood for positions the
+        measured motion rules out), counted in ``left_mass_``; "wall": the border blocks the mass as a
+        surface that cannot be felt would (the default before: mass piled up along it).
     """
 
     def __init__(
@@ -119,6 +159,9 @@ class PointMassFilter:
         recover_threshold: float = 1e-12,
         recovery_std: float = 0.02,
         measurement_length: float | None = None,
+        mode: str = "sticky",
+        sticky_keep: float = 0.8,
+        border: str = "open",
     ) -> None:
         if not isinstance(world, World):
             raise ValueError(f"world must be a World, got {type(world).__name__}")
@@ -126,6 +169,13 @@ class PointMassFilter:
         for name, value in (("active_threshold", active_threshold), ("noise_batch", noise_batch)):
             if not (np.isfinite(value) and 0.0 <= value < 1.0):
                 raise ValueError(f"{name} must be in [0, 1), got {value}")
+        if mode not in S.MODE_RULES:
+            raise ValueError(f"mode must be one of {S.MODE_RULES}, got {mode!r}")
+        if not (isinstance(sticky_keep, (int, float)) and 0.0 < sticky_keep <= 1.0):
+            raise ValueError(f"sticky_keep must be in (0, 1], got {sticky_keep!r}")
+        if border not in ("open", "wall"):
+            raise ValueError(f"border must be 'open' or 'wall', got {border!r}")
+        self.mode, self.sticky_keep, self.border = mode, float(sticky_keep), border
         self.world = world
         self.grid = Grid.standard() if grid is None else grid
         self.motion = MotionModel() if motion is None else motion
@@ -143,7 +193,7 @@ class PointMassFilter:
     def reset(self, prior: Box | np.ndarray, rng: np.random.Generator | None = None) -> None:
         """Start from a uniform density over the free cells of a box, or from a pdf on the grid.
 
-        ``rng`` is accepted for the protocol; the PMF is deterministic.
+        ``rng`` seeds the sticky mode's draws (a fixed seed without one); the rest is deterministic.
         """
         if rng is not None and not isinstance(rng, np.random.Generator):
             raise ValueError(f"rng must be a numpy Generator, got {type(rng).__name__}")
@@ -173,13 +223,20 @@ class PointMassFilter:
         self._scal = np.zeros(S.N_SCAL)
         self._flags = np.zeros(S.N_FLAGS, dtype=np.int64)
         self._cache = np.zeros(S.N_CACHE)
+        self._mode = np.zeros(3, dtype=np.int64)
+        # The sticky mode's draws come from the filter's own generator, seeded from the one given.
+        seed = 0x5EED if rng is None else int(rng.integers(0, 2**63 - 1))
+        self._rng = np.array([seed], dtype=np.uint64)
         self._scal[S.TRAVEL] = np.inf  # distance since the last applied measurement: the first one applies
         self._flags[S.LAST_FEATURE] = -1
         self._scal[S.TOTAL] = 1.0
         S.normalise(self._state(), self._model(), self.kernel_params(), 0)
+        if getattr(self, "recoveries_", 0):
+            self.log_summary()  # of the episode that ends here
         self.recoveries_ = 0
         self.ignored_ = 0  # readings no cell of the grid can explain
         self._ignored_warned = False
+        self._summary_logged = False
         self._scal[S.LOG_EVIDENCE] = 0.0
 
     def predict(self, velocity: np.ndarray, dt: float) -> None:
@@ -188,11 +245,15 @@ class PointMassFilter:
         dt = check_dt(dt)
         self._require_reset()
         displacement = velocity * dt
+        extent = self.grid.upper - self.grid.lower
+        if np.any(np.abs(displacement) > extent):
+            raise ValueError(f"the displacement {displacement.tolist()} m (velocity × dt = {dt:g} s) carries the "
+                             f"belief beyond the whole grid ({extent.tolist()} m): split the interval or reset")
         dx, dy, dz = displacement.tolist()
         motion = self.motion
         if type(motion) is MotionModel:
             variance = motion.noise_per_metre * math.sqrt(dx * dx + dy * dy + dz * dz)
-        else:
+        else:  # (the convolution model's noise is applied by the kernel itself)
             variance = float(motion.variance(displacement))
         S.predict(self._state(), self._model(), self.kernel_params(), dx, dy, dz, variance)
 
@@ -245,11 +306,17 @@ class PointMassFilter:
             raise ValueError(f"replay needs finite velocity (N, 3) and dt (N,) for N = {n} features")
         if np.any(dt < 0) or np.any((features < 0) | (features > 31)):
             raise ValueError("replay needs dt >= 0 and feature codes in 0..31")
+        extent = self.grid.upper - self.grid.lower
+        beyond = np.flatnonzero(np.any(np.abs(velocity * dt[:, None]) > extent, axis=1))
+        if len(beyond):
+            raise ValueError(f"sample {beyond[0]}: the displacement velocity × dt carries the belief beyond the "
+                             f"whole grid ({extent.tolist()} m): split the recording there")
         (state, model, params), noise = kernel
         out, cursor = np.empty((n, 4)), np.zeros(2, dtype=np.int64)
         while True:
             status = S.replay(state, model, params, noise, velocity, dt, features, out, cursor)
             if status == S.BELIEF_OK:
+                self.log_summary()
                 return out
             feature = int(features[cursor[0]])
             if status == S.NEED_TABLE:
@@ -286,21 +353,33 @@ class PointMassFilter:
         params[S.EXACT] = 1.0 if self.entropy == "exact" else 0.0
         params[S.LOG_CELL_VOLUME] = math.log(self.grid.cell_volume)
         params[S.LOG_MISS5] = 5.0 * math.log(self.likelihood.miss)
+        params[S.MODE_RULE] = S.MODE_RULES.index(self.mode)
+        params[S.STICKY_KEEP] = self.sticky_keep
+        if type(self.motion) is ConvolutionMotionModel:
+            params[S.CONV_VARIANCE], params[S.CONV_EVERY] = self.motion.kernel_variance, self.motion.every
+        params[S.OPEN_BORDER] = 1.0 if self.border == "open" else 0.0
         return params
 
     def kernel_noise_per_metre(self) -> float | None:
         """q (m²/m) of the motion noise for the step kernels, or None when the motion model has no kernel
         form (then the agent runs the Python loop)."""
+        if type(self.motion) is ConvolutionMotionModel:
+            return 0.0  # no per-metre noise: the kernel convolves every `every` metres after a contact
         return self.motion.noise_per_metre if type(self.motion) is MotionModel else None
 
     def _state(self) -> tuple:
-        return (self._pdfs, self.bbox_, self._offset, self._pressed, self._scal, self._flags, self._cache)
+        return (self._pdfs, self.bbox_, self._offset, self._pressed, self._scal, self._flags, self._cache, self._mode,
+                self._rng)
 
     def _model(self) -> tuple:
         cells = self.cells_
         tables, have = cells.feature_tables()
         lower, upper = self.world._corners("solids")
-        return (cells.free, cells.blocked, cells.n_blocked, tables, have, self.grid.lower, lower, upper, _TIPS)
+        if self.border == "open":
+            blocked, n_blocked = cells.blocked_open, cells.n_blocked_open
+        else:
+            blocked, n_blocked = cells.blocked, cells.n_blocked
+        return (cells.free, blocked, n_blocked, tables, have, self.grid.lower, lower, upper, _TIPS)
 
     def fill_table(self, feature: int) -> None:
         """Compute (or take from the likelihood's cache) the cell likelihood of ``feature`` for the step
@@ -335,6 +414,21 @@ class PointMassFilter:
     def dropped_mass_(self) -> float:
         """Mass cropped by the active region since the reset."""
         return float(self._scal[S.DROPPED])
+
+    @property
+    def restarts_(self) -> int:
+        """Restarts from the uniform density since the reset: all the mass had left the grid."""
+        return int(self._scal[S.RESTARTS])
+
+    @property
+    def left_mass_(self) -> float:
+        """Mass moved across the grid's open border since the reset (before renormalisation)."""
+        return float(self._scal[S.LEFT])
+
+    @property
+    def mode_cell_(self) -> np.ndarray | None:
+        """The sticky mode's cell index (3,), or None before it was drawn (or for another mode rule)."""
+        return self._mode.copy() if self._flags[S.MODE_VALID] else None
 
     @property
     def last_dropped_(self) -> float:
@@ -401,20 +495,22 @@ class PointMassFilter:
         pdf, res = self._pdf, self.grid.resolution
         std = self.recovery_std
         diagonal = float(np.linalg.norm(self.grid.upper - self.grid.lower))
-        while std <= diagonal:
+        while std <= diagonal:  # at most ⌈log4(diagonal / recovery_std)⌉ + 1 blurs: 3 on the standard grid
             # A wide Gaussian blur (not blocked by solids, which are then emptied): a rare, coarse step.
             _blur(prior, prior_bbox, std / res, pdf)
             pdf *= self.cells_.free
             self.bbox_[:] = full_bbox(self.grid)
             total, explained = K.multiply_total(pdf, likelihood, explain_level, self.bbox_)
             if explained >= _RECOVERY_TARGET:
-                log.info("feature %d unexplained by the belief: recovered by spreading it by %.3f m", feature, std)
+                self._log_recovery("feature %d unexplained by the belief: recovered by spreading it by %.3f m",
+                                   feature, std)
                 return total
             self._restore(prior, prior_bbox)
-            std *= 2.0
+            std *= 4.0
         explains = self.cells_.explained(feature)
         if explains.sum() > 0:
-            log.info("feature %d unexplained by the belief: restarted from the cells that explain it", feature)
+            self._log_recovery("feature %d unexplained by the belief: restarted from the cells that explain it",
+                               feature)
             pdf[...] = explains * likelihood
             self.bbox_[:] = full_bbox(self.grid)
             return float(pdf.sum())
@@ -425,6 +521,21 @@ class PointMassFilter:
         self.ignored_ += 1
         self._restore(prior, prior_bbox)
         return float(pdf.sum())
+
+    def _log_recovery(self, message: str, *args) -> None:
+        """Log the first LOGGED_RECOVERIES recoveries of an episode; count the rest (:meth:`log_summary`)."""
+        if self.recoveries_ <= LOGGED_RECOVERIES:
+            log.info(message + ("" if self.recoveries_ < LOGGED_RECOVERIES else " (further recoveries of this "
+                                "episode are counted, not logged)"), *args)
+
+    def log_summary(self) -> None:
+        """Log, once, how many recoveries of this episode were not logged (called at the next reset and at
+        the end of a replay)."""
+        unlogged = self.recoveries_ - LOGGED_RECOVERIES
+        if unlogged > 0 and not self._summary_logged:
+            log.info("%d further recoveries not logged (%d in this episode, %d readings ignored)", unlogged,
+                     self.recoveries_, self.ignored_)
+            self._summary_logged = True
 
     def _restore(self, pdf: np.ndarray, bbox: np.ndarray) -> None:
         self._pdf[...] = pdf
