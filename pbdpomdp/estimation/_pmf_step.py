@@ -57,6 +57,8 @@ from numba import njit
 
 from pbdpomdp import _world_kernels as W
 from pbdpomdp.estimation import _kernels as K
+from pbdpomdp.estimation import _motion_kernels as M
+from pbdpomdp.estimation import _pmf_mode as D
 
 # scal
 (PENDING, TRAVEL, TOTAL, EXPLAINED, LAST_DROPPED, DROPPED, LOG_EVIDENCE, LEFT, CONV_X, CONV_Y, CONV_Z,
@@ -83,59 +85,6 @@ LOG_2PIE_3 = float(3.0 * np.log(2.0 * np.pi * np.e))
 #: Contact bits -> (bit, axis, side of the obstacle): the plug is pressed against a face on that side.
 CONTACT_SIDES = ((1, 0, -1), (2, 1, 1), (4, 1, -1), (8, 2, 1), (16, 2, -1))
 _ANCHOR_BISECTIONS = 24
-
-
-# -- the filter's generator and the mode's draw ---------------------------------------------------
-_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
-_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
-_MIX2 = np.uint64(0x94D049BB133111EB)
-
-
-@njit(cache=True)
-def uniform(rng):
-    """The next uniform in [0, 1) of the splitmix64 generator whose state is ``rng[0]`` (advanced)."""
-    rng[0] += _GOLDEN
-    z = rng[0]
-    z = (z ^ (z >> np.uint64(30))) * _MIX1
-    z = (z ^ (z >> np.uint64(27))) * _MIX2
-    z = z ^ (z >> np.uint64(31))
-    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
-
-
-@njit(cache=True)
-def draw_cell(pdf, bbox, level, u, out):
-    """The cell (into ``out`` (3,)) at which the cumulative mass of the cells holding at least ``level``,
-    in C order over ``bbox``, passes ``u`` (in [0, 1)) times their total: a draw proportional to mass."""
-    total = 0.0
-    for i in range(bbox[0], bbox[1]):
-        for j in range(bbox[2], bbox[3]):
-            for k in range(bbox[4], bbox[5]):
-                p = pdf[i, j, k]
-                if p >= level and p > 0.0:
-                    total += p
-    target = u * total
-    acc = 0.0
-    for i in range(bbox[0], bbox[1]):
-        for j in range(bbox[2], bbox[3]):
-            for k in range(bbox[4], bbox[5]):
-                p = pdf[i, j, k]
-                if p >= level and p > 0.0:
-                    acc += p
-                    out[0], out[1], out[2] = i, j, k
-                    if acc > target:
-                        return
-
-
-@njit(cache=True)
-def first_argmax(pdf, bbox, out):
-    """The first cell (C order) of ``bbox`` holding the peak mass, into ``out`` (3,)."""
-    peak = -1.0
-    for i in range(bbox[0], bbox[1]):
-        for j in range(bbox[2], bbox[3]):
-            for k in range(bbox[4], bbox[5]):
-                if pdf[i, j, k] > peak:
-                    peak = pdf[i, j, k]
-                    out[0], out[1], out[2] = i, j, k
 
 
 # -- helpers ------------------------------------------------------------------------------------
@@ -175,7 +124,7 @@ def shift(state, model, params, axis, sign, cells=1):
             if table[mode[0], mode[1], mode[2]] != 0 or not 0 <= target < n:
                 break
             mode[axis] = target
-    held, left = K.shift_blocked_by(pdfs[which], pdfs[1 - which], table, axis, sign, cells, bbox)
+    held, left = M.shift_blocked_by(pdfs[which], pdfs[1 - which], table, axis, sign, cells, bbox)
     scal[LEFT] += left
     _changed(flags, pressed)
     flags[WHICH] = 1 - which
@@ -202,8 +151,8 @@ def diffuse(state, model, params, variance):
         if params[OPEN_BORDER] != 0.0:  # a fraction a of each border cell's mass leaves per open face
             for axis in range(3):
                 for side in range(2):
-                    scal[LEFT] += a * K.border_mass(pdfs[which], bbox, axis, side, blocked[axis, side])
-        K.diffuse_blocked(pdfs[which], pdfs[1 - which], model[0], model[2], a, bbox)
+                    scal[LEFT] += a * M.border_mass(pdfs[which], bbox, axis, side, blocked[axis, side])
+        M.diffuse_blocked(pdfs[which], pdfs[1 - which], model[0], model[2], a, bbox)
         flags[WHICH] = 1 - which
         _grow(bbox, shape, params)
 
@@ -411,11 +360,11 @@ def compress_cache(state, model, params):
     pdf = pdfs[flags[WHICH]]
     rule = params[MODE_RULE]
     if rule == MODE_ARGMAX:
-        first_argmax(pdf, bbox, index)
+        D.first_argmax(pdf, bbox, index)
     elif rule == MODE_STICKY:
         keep = params[STICKY_KEEP] * peak
         if not (flags[MODE_VALID] and pdf[mode[0], mode[1], mode[2]] >= keep):
-            draw_cell(pdf, bbox, keep, uniform(rng), mode)
+            D.draw_cell(pdf, bbox, keep, D.uniform(rng), mode)
             flags[MODE_VALID] = 1
         for a in range(3):
             index[a] = mode[a]
@@ -506,29 +455,6 @@ def replay(state, model, params, noise_per_metre, velocity, dt, features, out, c
 
 
 # -- NumPy twins (tests) ---------------------------------------------------------------------------
-_MASK64 = (1 << 64) - 1
-
-
-def uniform_numpy(rng):
-    """Twin of :func:`uniform` in Python integers."""
-    z = (int(rng[0]) + 0x9E3779B97F4A7C15) & _MASK64
-    rng[0] = np.uint64(z)
-    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK64
-    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK64
-    z ^= z >> 31
-    return (z >> 11) / 9007199254740992.0
-
-
-def draw_cell_numpy(pdf, bbox, level, u, out):
-    """Twin of :func:`draw_cell` (a cumulative sum over the eligible cells in C order)."""
-    view = pdf[bbox[0]:bbox[1], bbox[2]:bbox[3], bbox[4]:bbox[5]]
-    eligible = np.argwhere((view >= level) & (view > 0.0))
-    mass = view[tuple(eligible.T)]
-    cumulative = np.cumsum(mass)
-    chosen = min(int(np.searchsorted(cumulative, u * mass.sum(), side="right")), len(mass) - 1)
-    out[:] = eligible[chosen] + np.asarray(bbox)[0::2]
-
-
 def _changed_numpy(flags, pressed):
     flags[CACHE_VALID] = 0
     pressed[...] = False
@@ -545,7 +471,7 @@ def shift_numpy(state, model, params, axis, sign, cells=1):
             if table[tuple(mode)] != 0 or not 0 <= mode[axis] + sign < pdfs.shape[axis + 1]:
                 break
             mode[axis] += sign
-    held, left = K.shift_blocked_by_numpy(pdfs[which], pdfs[1 - which], table, axis, sign, cells, bbox)
+    held, left = M.shift_blocked_by_numpy(pdfs[which], pdfs[1 - which], table, axis, sign, cells, bbox)
     scal[LEFT] += left
     _changed_numpy(flags, pressed)
     flags[WHICH] = 1 - which
@@ -592,9 +518,9 @@ def predict_numpy(state, model, params, dx, dy, dz, variance):
             if params[OPEN_BORDER]:
                 for axis in range(3):
                     for side in range(2):
-                        scal[LEFT] += pending / (2 * passes) * float(K.border_mass(pdfs[which], bbox, axis, side,
+                        scal[LEFT] += pending / (2 * passes) * float(M.border_mass(pdfs[which], bbox, axis, side,
                                                                                      model[1][axis, side]))
-            K.diffuse_blocked_numpy(pdfs[which], pdfs[1 - which], model[0], model[2], pending / (2 * passes), bbox)
+            M.diffuse_blocked_numpy(pdfs[which], pdfs[1 - which], model[0], model[2], pending / (2 * passes), bbox)
             flags[WHICH] = 1 - which
             if params[ACTIVE_THRESHOLD] > 0:
                 bbox[:] = K.expand_bbox_numpy(bbox, np.array(pdfs.shape[1:]), 1)
@@ -698,7 +624,7 @@ def belief_numpy(state, model, params, out):
         elif params[MODE_RULE] == MODE_STICKY:
             keep = params[STICKY_KEEP] * peak
             if not (flags[MODE_VALID] and pdf[tuple(mode)] >= keep):
-                draw_cell_numpy(pdf, bbox, keep, uniform_numpy(rng), mode)
+                D.draw_cell_numpy(pdf, bbox, keep, D.uniform_numpy(rng), mode)
                 flags[MODE_VALID] = 1
             index = mode.copy()
         cache[C_PEAK] = peak

@@ -21,7 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pbdpomdp.estimation._kernels import blocked_neighbours, cell_likelihood
+from pbdpomdp.estimation._kernels import cell_likelihood
+from pbdpomdp.estimation._motion_kernels import blocked_neighbours
 from pbdpomdp.estimation.base import Grid, check_feature
 from pbdpomdp.world import World
 

@@ -3,6 +3,7 @@ import numpy as np
 from hypothesis import given, settings, strategies as st
 
 from pbdpomdp.estimation import _kernels as K
+from pbdpomdp.estimation import _motion_kernels as M
 
 
 @st.composite
@@ -35,11 +36,11 @@ def test_shift_by_n_cells_matches_twin_and_conserves_mass(case, step, cells, ope
     beyond = None
     if open_border:
         beyond = rng.random(tuple(n + 2 for n in pdf.shape)) > 0.5
-    blocked = K.blocked_neighbours(free, *step, beyond)
+    blocked = M.blocked_neighbours(free, *step, beyond)
     axis, sign = int(np.flatnonzero(step)[0]), int(sum(step))
     a, b = np.zeros_like(pdf), np.zeros_like(pdf)
-    held_a, left_a = K.shift_blocked_by(pdf, a, blocked, axis, sign, cells, bbox)
-    held_b, left_b = K.shift_blocked_by_numpy(pdf, b, blocked, axis, sign, cells, bbox)
+    held_a, left_a = M.shift_blocked_by(pdf, a, blocked, axis, sign, cells, bbox)
+    held_b, left_b = M.shift_blocked_by_numpy(pdf, b, blocked, axis, sign, cells, bbox)
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-10)
     assert abs(held_a - held_b) < 1e-10 and abs(left_a - left_b) < 1e-10
     assert abs(a.sum() + left_a - pdf.sum()) < 1e-10
@@ -57,10 +58,10 @@ def test_shift_by_n_cells_matches_twin_and_conserves_mass(case, step, cells, ope
 @given(grids(), st.floats(0.0, 1.0 / 6.0))
 def test_diffuse_matches_twin_and_conserves_mass(case, a_value):
     pdf, free, bbox, _ = case
-    n_blocked = sum(K.blocked_neighbours(free, *s) for s in STEPS).astype(np.uint8)
+    n_blocked = sum(M.blocked_neighbours(free, *s) for s in STEPS).astype(np.uint8)
     a, b = np.zeros_like(pdf), np.zeros_like(pdf)
-    K.diffuse_blocked(pdf, a, free, n_blocked, a_value, bbox)
-    K.diffuse_blocked_numpy(pdf, b, free, n_blocked, a_value, bbox)
+    M.diffuse_blocked(pdf, a, free, n_blocked, a_value, bbox)
+    M.diffuse_blocked_numpy(pdf, b, free, n_blocked, a_value, bbox)
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-10)
     assert abs(a.sum() - pdf.sum()) < 1e-10
     assert np.all(a >= 0) and np.all(a[~free] == 0.0)
