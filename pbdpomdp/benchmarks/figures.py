@@ -5,11 +5,20 @@ filter of the benchmark.
 """
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
 
+from pbdpomdp._atomic import write_bytes
 from pbdpomdp.benchmarks.filters import log_log_slope
+
+
+def _save(fig, path: Path) -> None:
+    """``fig`` as a 120-dpi PNG at ``path``, written atomically (a symlinked target is refused)."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=120)
+    write_bytes(path, buffer.getvalue())
 
 __all__ = ["save_plots"]
 
@@ -42,7 +51,7 @@ def save_plots(figures: dict, out_dir: Path) -> list[Path]:
     fig.suptitle("Cost against size (log-log)")
     fig.tight_layout(rect=(0, 0, 1, 0.95))
     scaling = out_dir / "filters_scaling.png"
-    fig.savefig(scaling, dpi=120)
+    _save(fig, scaling)
 
     fig = Figure(figsize=(15, 4.5))
     FigureCanvasAgg(fig)
@@ -62,5 +71,5 @@ def save_plots(figures: dict, out_dir: Path) -> list[Path]:
     fig.suptitle("Accuracy against time per step")
     fig.tight_layout(rect=(0, 0, 1, 0.95))
     accuracy = out_dir / "filters_accuracy.png"
-    fig.savefig(accuracy, dpi=120)
+    _save(fig, accuracy)
     return [scaling, accuracy]

@@ -54,10 +54,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0 if args.command is None else 2
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, FileExistsError, KeyError) as error:
-        # Bad input is reported as one clear line, not a traceback (house rule: clear errors).
-        print(f"pbdpomdp {args.command}: error: {error}", file=sys.stderr)
+    except (ValueError, OSError, KeyError) as error:
+        # Bad input, or a file that cannot be read or written, is reported as one clear line, not a
+        # traceback (house rule: clear errors). OSError covers a full disk or a folder made read-only
+        # while the command ran (the flags themselves are checked before any work).
+        print(f"pbdpomdp {args.command}: error: {_one_line(error)}", file=sys.stderr)
         return 2
+
+
+def _one_line(error: BaseException) -> str:
+    """``error``'s message on one line (a KeyError's repr quotes are dropped)."""
+    text = str(error.args[0]) if isinstance(error, KeyError) and error.args else str(error)
+    return " ".join(text.split()) or type(error).__name__
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -7,6 +7,9 @@ import inspect
 import json
 from pathlib import Path
 
+from pbdpomdp._atomic import write_text
+from pbdpomdp.cli import _checks
+
 #: benchmark name -> module in pbdpomdp.benchmarks exposing run(quick: bool) -> dict and format_table(dict) -> str
 BENCHMARKS = {"pmf": "pmf", "filters": "filters"}
 
@@ -16,10 +19,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("name", choices=sorted(BENCHMARKS), help="which benchmark")
     parser.add_argument("--quick", action="store_true", help="a small, fast run")
     parser.add_argument("--json", type=Path, default=None, metavar="FILE", help="also write the figures as JSON")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --json file")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    _checks.output_file(args.json, args.overwrite, "--json")
     module = importlib.import_module(f"pbdpomdp.benchmarks.{BENCHMARKS[args.name]}")
     options = {}
     if args.json is not None and "out_dir" in inspect.signature(module.run).parameters:
@@ -27,9 +32,6 @@ def run(args: argparse.Namespace) -> int:
     figures = module.run(quick=args.quick, progress=True, **options)
     print(module.format_table(figures))
     if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        tmp = args.json.with_suffix(args.json.suffix + ".tmp")
-        tmp.write_text(json.dumps(figures, indent=2))
-        tmp.replace(args.json)  # atomic: never a half-written file
+        write_text(args.json, json.dumps(figures, indent=2))  # atomic: never a half-written file
         print(f"figures written to {args.json}")
     return 0

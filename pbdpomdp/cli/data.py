@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pbdpomdp.cli import _checks
 from pbdpomdp.world import SOCKET_KINDS
 
 NPZ_NAME = "teachers.npz"
@@ -38,8 +39,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     teachers.add_argument("--trials", type=int, default=None, metavar="N",
                           help="trials per teacher and socket (default: the protocol's 15)")
     teachers.add_argument("--jobs", "--workers", type=int, default=None, metavar="N",
-                          help="worker processes for the simulation and the bag writing (-1: all cores; "
-                               "default: the protocol's, and 1 for the bags)")
+                          help="worker processes for the simulation and the bag writing (1 to 4 x the cores, "
+                               "-1: all cores; default: the protocol's, and 1 for the bags)")
     teachers.add_argument("--overwrite", action="store_true", help="replace existing files in DIR")
     teachers.set_defaults(func=run_teachers)
 
@@ -64,7 +65,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                      help="PMF active-region threshold (default 1e-13, ~6x faster, same beliefs; 0: whole grid)")
     imp.add_argument("--strict", action="store_true", help="write nothing if any bag fails")
     imp.add_argument("--workers", type=int, default=1, metavar="N",
-                     help="worker processes reading the bags (-1: all cores; default 1)")
+                     help="worker processes reading the bags (1 to 4 x the cores, -1: all cores; default 1)")
+    imp.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     imp.set_defaults(func=run_import)
 
 
@@ -99,19 +101,31 @@ def _run_protocol(seed: int, trials: int | None, jobs: int | None, total: int) -
     return run_protocol(seed, **kwargs)
 
 
+def _check_teachers_out(out: Path, fmt: str, overwrite: bool) -> None:
+    """Before the simulation: ``out`` is a writable folder, and holds no earlier output unless ``overwrite``."""
+    _checks.output_dir(out)
+    if fmt == "npz":
+        _checks.output_file(out / NPZ_NAME, overwrite)
+        return
+    from pbdpomdp.io.rosbag.export import INDEX_NAME
+
+    found = sorted(p.name for p in out.glob("trial_*")) + ([INDEX_NAME] if (out / INDEX_NAME).exists() else [])
+    if found and not overwrite:
+        raise FileExistsError(f"--out {out} holds bags already ({', '.join(found[:3])}"
+                              f"{', ...' if len(found) > 3 else ''}; pass --overwrite to replace them)")
+
+
 def run_teachers(args: argparse.Namespace) -> int:
     from pbdpomdp.io.rosbag import export_bags
 
     if args.trials is not None and args.trials < 1:
         raise ValueError(f"--trials must be at least 1, got {args.trials}")
-    if args.jobs is not None and args.jobs == 0:
-        raise ValueError("--jobs must be a positive number of workers or -1 (all cores)")
+    args.jobs = _checks.workers(args.jobs, "--jobs")
+    _check_teachers_out(args.out, args.format, args.overwrite)
     demos = _run_protocol(args.seed, args.trials, args.jobs, 10 * 2 * (15 if args.trials is None else args.trials))
     args.out.mkdir(parents=True, exist_ok=True)
     if args.format == "npz":
         target = args.out / NPZ_NAME
-        if target.exists() and not args.overwrite:
-            raise FileExistsError(f"{target} exists already (pass --overwrite to replace it)")
         demos.save(target)
         written = f"{target}"
     else:
@@ -177,8 +191,8 @@ def run_import(args: argparse.Namespace) -> int:
 
     if args.out.suffix != ".npz":
         raise ValueError(f"--out must be a .npz file, got {args.out}")
-    if args.workers == 0:
-        raise ValueError("--workers must be a positive number of processes or -1 (all cores)")
+    args.workers = _checks.workers(args.workers)
+    _checks.output_file(args.out, args.overwrite)
     if not args.out.parent.is_dir():
         raise FileNotFoundError(f"--out directory {args.out.parent} does not exist")
     options = _options(args)
@@ -215,7 +229,7 @@ def run_import(args: argparse.Namespace) -> int:
         print(f"pbdpomdp import: {len(errors)} bag(s) failed and --strict is set; nothing written", file=sys.stderr)
         return 1
     meta = {"sources": [str(p) for p in args.paths], "options": {
-        k: v for k, v in vars(args).items() if k not in ("func", "paths", "out", "transform", "workers") and not callable(v)}}
+        k: v for k, v in vars(args).items() if k not in ("func", "paths", "out", "transform", "workers", "overwrite") and not callable(v)}}
     if not args.no_beliefs:
         meta["beliefs"] = {"filter": "PointMassFilter", "grid": Grid.standard().to_json(), "active_threshold": tau,
                            "prior": DEFAULT_PRIOR.to_json(), "sockets": "each demonstration's meta['socket'] (A if absent)"}

@@ -24,7 +24,10 @@ TRIALS, RUNS = 15, 25
 
 
 def _positive(text: str) -> int:
-    value = int(text)
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
     return value
@@ -40,7 +43,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help=f"trials per teacher and socket (default {TRIALS}, the thesis's protocol; --quick: 1)")
     parser.add_argument("--runs", type=_positive, default=None, metavar="N",
                         help=f"searches per policy and condition (default {RUNS}, the thesis's; --quick: 2)")
-    parser.add_argument("--workers", type=_positive, default=2, metavar="N", help="worker processes (default 2)")
+    parser.add_argument("--workers", type=int, default=2, metavar="N",
+                        help="worker processes (1 to 4 x the cores, -1: all cores; default 2)")
+    parser.add_argument("--overwrite", action="store_true", help="replace the files of an earlier demo in --out")
     parser.set_defaults(func=run)
 
 
@@ -55,9 +60,16 @@ def run(args: argparse.Namespace) -> int:
     from pbdpomdp.studies.common.search import RolloutSettings, learn_gmm_qem, search_grid
     from pbdpomdp.world import World
 
+    from pbdpomdp._atomic import write_text
+    from pbdpomdp.cli import _checks
+
     out: Path = args.out
+    args.workers = _checks.workers(args.workers)
+    _checks.output_dir(out)
     if out.exists() and any(out.iterdir()) and not (out / "demo.json").exists():
         raise ValueError(f"{out} exists and is not a pbdpomdp demo folder: choose another --out")
+    if (out / "demo.json").exists() and not args.overwrite:
+        raise FileExistsError(f"--out {out} holds an earlier demo (pass --overwrite to replace it)")
     out.mkdir(parents=True, exist_ok=True)
     trials = args.trials or (1 if args.quick else TRIALS)
     runs = args.runs or (2 if args.quick else RUNS)
@@ -118,9 +130,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"Q-EM travels less than GMM: {'reproduced' if everywhere else 'not reproduced'}"
           + ("" if everywhere else " in every condition at p < 0.05 ("
              + "; ".join(f"{v}: {', '.join(c)}" for v, c in by_verdict.items() if c) + ")"))
-    (out / "demo.json").write_text(json.dumps({
+    write_text(out / "demo.json", json.dumps({
         "seed": args.seed, "trials_per_socket": trials, "runs": runs, "seconds": time.time() - started,
-        "q_em_less_than_gmm": everywhere}))
+        "q_em_less_than_gmm": everywhere}), root=out)
     report = next(f for f in files if Path(f).name == "report.md")
     print(f"report: {report}  ({time.time() - started:.0f} s)")
     return 0

@@ -34,12 +34,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from pbdpomdp.cli import _checks
     from pbdpomdp.io.dataset import DemoSet
     from pbdpomdp.policy.learn import LearnConfig, learn_policy, learn_wrench_policy
 
-    for path in (args.out, args.wrench_out):
-        if path is not None and path.exists() and not args.overwrite:
-            raise FileExistsError(f"{path} exists (use --overwrite to replace it)")
+    _checks.output_file(args.out, args.overwrite)
+    _checks.output_file(args.wrench_out, args.overwrite, "--wrench-out")
+    if args.wrench_out is not None and args.wrench_out.absolute() == args.out.absolute():
+        raise ValueError(f"--wrench-out and --out are the same file {args.out}")
     config = dataclasses.replace(LearnConfig(), n_components=args.components, rounds=args.rounds,
                                  subsample=args.subsample, critic_stride=args.critic_stride,
                                  weight_clip_quantile=args.weight_clip)

@@ -20,10 +20,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("name", choices=sorted(registry.names()) + ["all"], help="which study ('all' runs every one)")
     parser.add_argument("--runs", type=float, default=None, metavar="F",
                         help="scale every condition's run count by F (e.g. 0.2 or 2)")
-    parser.add_argument("--workers", type=int, default=1, metavar="N", help="local worker processes (joblib)")
+    parser.add_argument("--workers", type=int, default=1, metavar="N",
+                        help="local worker processes (joblib; 1 to 4 x the cores, -1: all cores)")
     parser.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT", help="run rollouts on a Dask cluster")
     parser.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (default ./pbdpomdp-study-NAME)")
     parser.add_argument("--quick", action="store_true", help="a small smoke run of the whole study")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace the report of a finished study in --out (an interrupted one resumes without it)")
     parser.set_defaults(func=run)
 
 
@@ -69,7 +72,24 @@ def _progress_bar(name: str):
     return Bar()
 
 
+def _check(args: argparse.Namespace) -> None:
+    """Every flag checked before any work: workers, runs, the output folder(s), the scheduler."""
+    from pbdpomdp.cli import _checks
+
+    args.workers = _checks.workers(args.workers)
+    _checks.runs_factor(args.runs)
+    base = args.out if args.out is not None else Path(f"pbdpomdp-study-{args.name}")
+    folders = [base] + ([base / name for name in registry.names()] if args.name == "all" else [])
+    for folder in folders:
+        _checks.output_dir(folder)
+        if (folder / "report.md").exists() and not args.overwrite:
+            raise FileExistsError(f"--out {folder} holds a finished study (report.md); pass --overwrite "
+                                  "to replace it, or choose another --out")
+    _checks.scheduler(args.scheduler)
+
+
 def run(args: argparse.Namespace) -> int:
+    _check(args)
     if args.name != "all":
         _, files = run_study(args.name, quick=args.quick, runs=args.runs, workers=args.workers,
                              scheduler=args.scheduler, out=args.out)

@@ -29,15 +29,15 @@ File format (``FORMAT_VERSION`` 1), one ``.npz`` written with :func:`numpy.savez
   "meta": {...}, "demos": [{"length", "meta", "edge_at", "connected_at", "has_belief",
   "has_true_position"}, ...]}``.
 
-It is read with ``allow_pickle=False``; saving is atomic (a temporary file in the same directory, then
-:func:`os.replace`), so a crash never leaves a half-written file under the target name.
+It is read with ``allow_pickle=False``; saving is atomic (:mod:`pbdpomdp._atomic`: a unique temporary
+file in the same directory, then :func:`os.replace`), so a crash never leaves a half-written file
+under the target name; a symlink at the target is refused, and the file gets the umask's mode.
 """
 from __future__ import annotations
 
 import json
 import logging
 import os
-import tempfile
 import zipfile
 import zlib
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -47,6 +47,7 @@ from typing import Any
 
 import numpy as np
 
+from pbdpomdp._atomic import open_atomic
 from pbdpomdp.estimation.base import Filter
 from pbdpomdp.world import Box
 
@@ -437,16 +438,8 @@ class DemoSet(Sequence):
             ],
         }
         arrays["metadata"] = np.frombuffer(json.dumps(header).encode("utf-8"), dtype=np.uint8)
-        handle, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        try:
-            with os.fdopen(handle, "wb") as stream:
-                np.savez_compressed(stream, **arrays)
-                stream.flush()
-                os.fsync(stream.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with open_atomic(path, mkdir=False) as stream:
+            np.savez_compressed(stream, **arrays)
         log.debug("saved %d demonstrations (%d samples) to %s", len(self), int(lengths.sum()), path)
         return path
 

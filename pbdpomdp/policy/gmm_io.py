@@ -15,6 +15,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from pbdpomdp._atomic import open_atomic
+
 if TYPE_CHECKING:
     from pbdpomdp.policy.gmm import GaussianMixture
 
@@ -56,7 +58,8 @@ def save(model: GaussianMixture, path: str | os.PathLike, metadata: Mapping[str,
         text = json.dumps(header, allow_nan=True)
     except (TypeError, ValueError) as error:
         raise ValueError(f"metadata must be JSON-serialisable: {error}") from None
-    with open(path, "wb") as handle:
+    # atomically (a unique temporary file, then a rename): a crash mid-write leaves the old file or none
+    with open_atomic(path) as handle:
         np.savez(
             handle,
             header=np.array(text),

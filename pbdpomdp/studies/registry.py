@@ -17,6 +17,7 @@ studies (``pbdpomdp study --help``) costs no import of numba kernels or MuJoCo.
 from __future__ import annotations
 
 import importlib
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from types import ModuleType
@@ -58,8 +59,8 @@ class Study:
         """The study's config: quick or the thesis's default, every run count scaled by ``runs`` if given."""
         config = self.quick_config() if quick else self.config_class()
         if runs is not None:
-            if not runs > 0:
-                raise ValueError(f"--runs must be positive, got {runs}")
+            if not (math.isfinite(runs) and runs > 0):
+                raise ValueError(f"--runs must be positive and finite, got {runs}")
             if not hasattr(config, "scaled"):
                 raise ValueError(f"study {self.name} has no run counts to scale")
             config = config.scaled(runs)

@@ -41,6 +41,7 @@ from scipy import stats
 from pbdpomdp import __version__
 from pbdpomdp.protocol import PROTOCOL_TIME_LIMIT
 from pbdpomdp.io.dataset import Demonstration, DemoSet
+from pbdpomdp._atomic import make_dirs
 from pbdpomdp.studies.common.report import markdown_table, write_bytes_atomic, write_report
 from pbdpomdp.studies.common.runner import Runner, Task
 from pbdpomdp.studies.common.stats import ALPHA, Finding
@@ -404,7 +405,9 @@ class Results:
         out_dir.mkdir(parents=True, exist_ok=True)
         from pbdpomdp.studies.common.figures.teachers import save_figure
 
-        results = write_bytes_atomic(out_dir / "results.json", json.dumps(self.to_json(), indent=1).encode())
+        results = write_bytes_atomic(out_dir / "results.json", json.dumps(self.to_json(), indent=1).encode(),
+                                     root=out_dir)
+        make_dirs(out_dir / "figures", root=out_dir)  # a symlinked figures/ is refused, not followed
         figure = save_figure(self, out_dir / "figures" / "teachers.png")
         report = write_report(out_dir, TITLE,
                               [("Times and tests", self.summary_markdown())],

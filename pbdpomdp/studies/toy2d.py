@@ -243,7 +243,8 @@ class Toy2DResults:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         figure = save_figure(self, out_dir / "toy2d.png")
-        summary = write_bytes_atomic(out_dir / "summary.json", json.dumps(self.summary(), indent=2).encode())
+        summary = write_bytes_atomic(out_dir / "summary.json", json.dumps(self.summary(), indent=2).encode(),
+                                     root=out_dir)
         rows = [
             {"policy": label, "median length": self.median_length[name],
              "median deviation": float(np.median(self.deviations[name])),

@@ -116,14 +116,14 @@ def test_import_topic_flags_and_transform(tmp_path, capsys):
             "--transform", str(transform), "--no-beliefs"]
     assert main(args) == 0
     assert "beliefs" not in DemoSet.load(target).meta
-    assert main(args[:-1]) == 0  # with beliefs: the bag names no socket, so A is used and said
+    assert main(args[:-1] + ["--overwrite"]) == 0  # with beliefs: the bag names no socket, so A is used and said
     assert "no socket in its metadata; beliefs computed for socket A" in capsys.readouterr().err
-    assert main(args) == 0
+    assert main(args + ["--overwrite"]) == 0
     demo = DemoSet.load(target)[0]
     assert demo.belief is None and len(demo) == len(tw)
     assert np.abs(demo.true_position - TRUTH.position(tw)).max() < 6e-4
     assert demo.meta["import"]["transform"] == FOREIGN.transform.tolist()
-    assert main(args[:-1] + ["--twist-topic", "/nothing"]) == 2
+    assert main(args[:-1] + ["--twist-topic", "/nothing", "--overwrite"]) == 2
     assert "no twist topic '/nothing'" in capsys.readouterr().err
     assert main(["import", str(path), "--out", str(tmp_path / "x.txt")]) == 2
     assert "--out must be a .npz file" in capsys.readouterr().err

@@ -17,6 +17,8 @@ from typing import Sequence
 
 import numpy as np
 
+from pbdpomdp._atomic import write_bytes
+
 __all__ = ["BeliefView", "render_scene", "belief_panel", "compose", "save_png", "save_gif", "RolloutRenderer"]
 
 
@@ -154,7 +156,9 @@ def compose(scene: np.ndarray, panel: np.ndarray) -> np.ndarray:
 def save_png(path: str | os.PathLike, frame: np.ndarray) -> None:
     """Write ``frame`` (H, W, 3) uint8 as a PNG file."""
     from PIL import Image
-    Image.fromarray(np.asarray(frame, dtype=np.uint8)).save(os.fspath(path), format="PNG")
+    buffer = io.BytesIO()
+    Image.fromarray(np.asarray(frame, dtype=np.uint8)).save(buffer, format="PNG")
+    write_bytes(path, buffer.getvalue())  # atomic; a symlinked target is refused
 
 
 def save_gif(path: str | os.PathLike, frames: Sequence[np.ndarray], fps: float = 10.0) -> None:
@@ -171,8 +175,10 @@ def save_gif(path: str | os.PathLike, frames: Sequence[np.ndarray], fps: float =
     if not (np.isfinite(fps) and fps > 0):
         raise ValueError(f"fps must be positive, got {fps!r}")
     images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
-    images[0].save(os.fspath(path), format="GIF", save_all=True, append_images=images[1:],
+    buffer = io.BytesIO()
+    images[0].save(buffer, format="GIF", save_all=True, append_images=images[1:],
                    duration=int(round(1000 / fps)), loop=0)
+    write_bytes(path, buffer.getvalue())  # atomic; a symlinked target is refused
 
 
 class RolloutRenderer:

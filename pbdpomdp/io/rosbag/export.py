@@ -35,6 +35,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from pbdpomdp._atomic import UnsafePathError, write_text
 from pbdpomdp.io.dataset import DEFAULT_PRIOR, DemoSet, Demonstration
 from pbdpomdp.io.rosbag import codec
 from pbdpomdp.io.rosbag._parallel import check_jobs, run_each
@@ -197,14 +198,18 @@ def export_bag(demo: Demonstration, path: str | os.PathLike, *, format: BagForma
         raise ValueError(f"epoch must be finite, got {epoch}")
     if not path.parent.is_dir():
         raise FileNotFoundError(f"cannot write bag {path}: directory {path.parent} does not exist")
-    if (path.exists() or path.is_symlink()) and not overwrite:
+    if path.is_symlink():
+        raise UnsafePathError(f"bag {path} is a symbolic link: refusing to replace it")
+    if path.exists() and not overwrite:
         raise FileExistsError(f"bag {path} exists already (pass overwrite=True to replace it)")
     staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
     try:
         tmp = staging / path.name
         _write_bag(demo, tmp, fmt, storage, ros2_version, compression, twist=twist, epoch_ns=int(round(epoch * 1e9)),
                    frame_id=frame_id, start_position=start_position)
-        if path.exists() or path.is_symlink():
+        if path.is_symlink():  # planted while the bag was written
+            raise UnsafePathError(f"bag {path} is a symbolic link: refusing to replace it")
+        if path.exists():
             _remove(path)
         os.replace(tmp, path)
     finally:
@@ -233,6 +238,10 @@ def export_bags(demos: DemoSet | Sequence[Demonstration], out_dir: str | os.Path
     n_jobs = check_jobs(n_jobs)
     out_dir.mkdir(parents=True, exist_ok=True)
     names = [_bag_name(i, format) for i in range(len(demos))]
+    links = [n for n in names + [INDEX_NAME] if (out_dir / n).is_symlink()]
+    if links:
+        raise UnsafePathError(f"{out_dir} holds symbolic links named like its output ({links[:5]}): "
+                              "refusing to write through them")
     clashes = [n for n in names + [INDEX_NAME] if (out_dir / n).exists()]
     if clashes and not overwrite:
         raise FileExistsError(f"{out_dir} already holds {clashes[:5]}{' ...' if len(clashes) > 5 else ''} "
@@ -255,11 +264,13 @@ def export_bags(demos: DemoSet | Sequence[Demonstration], out_dir: str | os.Path
             "storage": storage if format == "ros2" else None,
             "bags": [{"file": name, "meta": demo.meta, "samples": len(demo)} for name, demo in zip(names, demos)],
         }
-        (staging / INDEX_NAME).write_text(json.dumps(index, indent=1))
-        for name in names + [INDEX_NAME]:
+        for name in names:
+            if (out_dir / name).is_symlink():  # planted while the bags were written
+                raise UnsafePathError(f"{out_dir / name} is a symbolic link: refusing to replace it")
             if (out_dir / name).exists():
                 _remove(out_dir / name)
             os.replace(staging / name, out_dir / name)
+        write_text(out_dir / INDEX_NAME, json.dumps(index, indent=1), root=out_dir)  # the index last
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return [out_dir / name for name in names]

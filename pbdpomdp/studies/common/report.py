@@ -6,8 +6,9 @@ block, the thesis's findings (§4.6-§4.7) each with its verdict and p-value *as
 that does not reproduce is listed as "not reproduced", never dropped), then the study's own sections
 (markdown) and its figures embedded by paths relative to the report.
 
-Files are written atomically: the text goes to a temporary file in the target directory, which is
-then renamed over the target (:func:`os.replace`), so a crash never leaves a half-written report.
+Files are written atomically (:mod:`pbdpomdp._atomic`): the text goes to a unique temporary file in
+the target directory, which is then renamed over the target (:func:`os.replace`), so a crash never
+leaves a half-written report, and a symlink planted in the output folder is refused.
 """
 from __future__ import annotations
 
@@ -15,7 +16,6 @@ import json
 import logging
 import math
 import os
-import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 import pbdpomdp
+from pbdpomdp._atomic import write_bytes
 from pbdpomdp.studies.common.stats import Finding
 
 __all__ = ["write_report", "markdown_table", "write_bytes_atomic", "FINDING_COLUMNS"]
@@ -34,25 +35,13 @@ FINDING_COLUMNS = ("claim", "source", "verdict", "p", "detail")
 _EMPTY_CELL = "—"
 
 
-def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically (temporary file in the same directory, then rename).
+def write_bytes_atomic(path: str | os.PathLike, data: bytes, root: str | os.PathLike | None = None) -> Path:
+    """Write ``data`` to ``path`` atomically (:func:`pbdpomdp._atomic.write_bytes`: a unique temporary
+    file in the same directory, then rename; symlinks refused, below ``root`` too).
 
     The parent directory is created if missing. Returns the path written.
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            stream.write(data)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return write_bytes(path, data, root=root)
 
 
 def _cell(value: Any, spec: str | Callable[[Any], str] | None) -> str:
@@ -244,4 +233,4 @@ def write_report(out_dir: str | os.PathLike, title: str, sections: Sequence[tupl
             links.append(_figure_link(item[0], item[1], out_dir, index))
         parts.append("## Figures\n\n" + "\n".join(links))
     text = "\n".join(parts)
-    return write_bytes_atomic(out_dir / filename, text.encode("utf-8"))
+    return write_bytes_atomic(out_dir / filename, text.encode("utf-8"), root=out_dir)

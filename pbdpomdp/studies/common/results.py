@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from pbdpomdp import __version__
+from pbdpomdp._atomic import make_dirs, write_text
 from pbdpomdp.studies.common.report import markdown_table, write_report
 from pbdpomdp.studies.common.search import EM_SAMPLES, RolloutSettings, distances
 from pbdpomdp.studies.common.stats import Finding, pairwise, summarise
@@ -155,13 +155,10 @@ class SearchResults:
             raise ValueError(f"n_jobs must be a positive int, got {n_jobs!r}")
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
-        written = []
-        data = json.dumps(self.to_json(), indent=1, default=json_default)
-        path = out_dir / "results.json"
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(data)
-        os.replace(tmp, path)
-        written.append(path)
+        written = [write_text(out_dir / "results.json", json.dumps(self.to_json(), indent=1, default=json_default),
+                              root=out_dir)]
+        if self.figure_makers:
+            make_dirs(out_dir / "figures", root=out_dir)  # a symlinked figures/ is refused, not followed
         targets = [out_dir / "figures" / name for _, name, _ in self.figure_makers]
         makers = [make for _, _, make in self.figure_makers]
         if n_jobs > 1 and len(makers) > 1:

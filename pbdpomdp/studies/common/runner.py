@@ -15,7 +15,6 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import os
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from pbdpomdp import __version__
+from pbdpomdp._atomic import make_dirs, write_text
 
 __all__ = ["Task", "Runner", "seed_sequence", "key_name", "StoreMismatch"]
 
@@ -64,9 +64,7 @@ def _execute(task: Task, seed: int) -> tuple[tuple[str, ...], dict]:
 
 
 def _write_atomic(path: Path, data: dict) -> None:
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(data))
-    os.replace(tmp, path)
+    write_text(path, json.dumps(data), root=path.parent)  # unique temporary file; a symlink is refused
 
 
 class Runner:
@@ -100,7 +98,7 @@ class Runner:
         """Create or check the store's manifest for ``study`` and ``config``."""
         if self.store is None:
             return
-        self.store.mkdir(parents=True, exist_ok=True)
+        make_dirs(self.store, root=self.store.parent)  # a symlinked store folder is refused, not followed
         config = json.loads(json.dumps(config))  # as it reads back (tuples become lists)
         manifest = {"study": study, "version": __version__, "config": config}
         path = self.store / MANIFEST

@@ -47,9 +47,7 @@ def policies_for(config: Config, learned: dict[str, Any] | None = None, n_jobs: 
         if cache is not None:
             Path(cache).mkdir(parents=True, exist_ok=True)
             for name, path in _policy_files(Path(cache), config).items():
-                tmp = path.with_name(path.stem + ".tmp.npz")
-                learned[name].save(tmp)
-                tmp.replace(path)
+                learned[name].save(path)  # atomic (pbdpomdp._atomic): no fixed temporary name
     baselines = baseline_policies()
     out = {}
     for name in config.policies:

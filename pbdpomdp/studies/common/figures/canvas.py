@@ -2,7 +2,7 @@
 
 Figures are built on :class:`matplotlib.figure.Figure` directly, never through ``pyplot``, so no
 global state or GUI backend is touched. A PNG is rendered in memory, then written to a temporary
-file renamed over the target (:func:`~pbdpomdp.studies.common.report.write_bytes_atomic`).
+file renamed over the target (:func:`pbdpomdp._atomic.write_bytes`; a symlinked target is refused).
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from pbdpomdp.studies.common.report import write_bytes_atomic
+from pbdpomdp._atomic import write_bytes
 
 #: Default resolution, dots per inch: a PNG is ``figsize * DPI`` pixels.
 DPI = 100
@@ -48,4 +48,4 @@ def save_png(figure: Figure, path: Path, dpi: int) -> Path:
         raise ValueError(f"dpi must be an int in [10, 600], got {dpi!r}")
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=int(dpi))
-    return write_bytes_atomic(path, buffer.getvalue())
+    return write_bytes(path, buffer.getvalue())

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pbdpomdp.studies.common.report import write_bytes_atomic
+from pbdpomdp._atomic import write_bytes
 from pbdpomdp.studies.teachers import Results, known_values
 
 __all__ = ["save_figure"]
@@ -48,5 +48,4 @@ def save_figure(results: Results, path: str | Path) -> Path:
     fig.savefig(buffer, format="png", dpi=110)
     plt.close(fig)
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return write_bytes_atomic(path, buffer.getvalue())
+    return write_bytes(path, buffer.getvalue())

@@ -6,10 +6,12 @@ rollouts' path lengths and deviations from the straight path.
 """
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
 
+from pbdpomdp._atomic import write_bytes
 from pbdpomdp.policy.gmm import GaussianMixture
 from pbdpomdp.studies.toy2d import GOAL, OBSTACLES, POSITION, START, Toy2DResults
 
@@ -83,5 +85,6 @@ def save_figure(results: Toy2DResults, path: str | Path) -> Path:
     ax.boxplot([results.deviations["gmm"], results.deviations["qem"]], tick_labels=["GMM", "Q-EM"])
     ax.set_ylabel("mean distance from the straight path")
     ax.set_title("Deviation from the optimal path")
-    figure.savefig(path, dpi=110)
-    return path
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=110)
+    return write_bytes(path, buffer.getvalue())  # atomic; a symlinked target is refused
