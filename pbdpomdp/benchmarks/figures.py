@@ -10,8 +10,13 @@ from pathlib import Path
 
 import numpy as np
 
-from pbdpomdp._atomic import write_bytes
+from pbdpomdp._atomic import make_dirs, write_bytes
 from pbdpomdp.benchmarks.filters import log_log_slope
+
+__all__ = ["save_plots", "PLOT_NAMES"]
+
+#: The files :func:`save_plots` writes into its folder (the CLI checks them before the benchmark runs).
+PLOT_NAMES = ("filters_scaling.png", "filters_accuracy.png")
 
 
 def _save(fig, path: Path) -> None:
@@ -20,15 +25,13 @@ def _save(fig, path: Path) -> None:
     fig.savefig(buffer, format="png", dpi=120)
     write_bytes(path, buffer.getvalue())
 
-__all__ = ["save_plots"]
-
 
 def save_plots(figures: dict, out_dir: Path) -> list[Path]:
     """Time per step against size (log-log, slopes in the legend) and accuracy against time, as PNG."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    out_dir.mkdir(parents=True, exist_ok=True)
+    make_dirs(out_dir)
     results, costs = figures["results"], figures["operation_costs"]
     fig = Figure(figsize=(11, 4.5))
     FigureCanvasAgg(fig)
@@ -50,7 +53,7 @@ def save_plots(figures: dict, out_dir: Path) -> list[Path]:
         ax.grid(True, which="both", alpha=0.3)
     fig.suptitle("Cost against size (log-log)")
     fig.tight_layout(rect=(0, 0, 1, 0.95))
-    scaling = out_dir / "filters_scaling.png"
+    scaling = out_dir / PLOT_NAMES[0]
     _save(fig, scaling)
 
     fig = Figure(figsize=(15, 4.5))
@@ -70,6 +73,6 @@ def save_plots(figures: dict, out_dir: Path) -> list[Path]:
         ax.grid(True, which="both", alpha=0.3)
     fig.suptitle("Accuracy against time per step")
     fig.tight_layout(rect=(0, 0, 1, 0.95))
-    accuracy = out_dir / "filters_accuracy.png"
+    accuracy = out_dir / PLOT_NAMES[1]
     _save(fig, accuracy)
     return [scaling, accuracy]

@@ -145,7 +145,9 @@ def _load_transform(path: Path | None) -> np.ndarray | tuple | None:
     if not path.is_file():
         raise FileNotFoundError(f"--transform file {path} does not exist")
     if path.suffix == ".npy":
-        return np.load(path, allow_pickle=False)
+        from pbdpomdp._npz import load_npy
+
+        return load_npy(path, "--transform file (.npy)")
     try:
         data = json.loads(path.read_text())
     except ValueError as error:

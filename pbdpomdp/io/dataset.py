@@ -38,8 +38,6 @@ from __future__ import annotations
 import json
 import logging
 import os
-import zipfile
-import zlib
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -48,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from pbdpomdp._atomic import open_atomic
+from pbdpomdp._npz import load_npz
 from pbdpomdp.estimation.base import Filter
 from pbdpomdp.world import Box
 
@@ -456,16 +455,7 @@ class DemoSet(Sequence):
             another format version, or its arrays disagree with its metadata. The message names the file.
         """
         path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"DemoSet file {path} does not exist")
-        try:
-            with np.load(path, allow_pickle=False) as archive:
-                if not hasattr(archive, "files"):
-                    raise ValueError("it holds a single .npy array, not an .npz archive")
-                members = {name: archive[name] for name in archive.files}
-        except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile, zlib.error, NotImplementedError,
-                RuntimeError) as error:  # what zipfile and numpy raise for damaged archives
-            raise ValueError(f"{path} is not a readable DemoSet file (corrupt or truncated?): {error}") from None
+        members = load_npz(path, "DemoSet file")  # a renamed .npy, text or a damaged zip: one clear line
         if "metadata" not in members:
             raise ValueError(f"{path} is not a DemoSet file: no 'metadata' member (members: {sorted(members)})")
         try:

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import json
 import os
-import zipfile
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from pbdpomdp._atomic import open_atomic
+from pbdpomdp._npz import load_npz
 
 if TYPE_CHECKING:
     from pbdpomdp.policy.gmm import GaussianMixture
@@ -72,13 +72,9 @@ def save(model: GaussianMixture, path: str | os.PathLike, metadata: Mapping[str,
 
 def load(cls: type[GaussianMixture], path: str | os.PathLike) -> GaussianMixture:
     """:meth:`GaussianMixture.load <pbdpomdp.policy.gmm.GaussianMixture.load>`: the ``cls`` model saved at ``path``."""
-    if not os.path.exists(path):
+    if not os.path.isfile(path):
         raise FileNotFoundError(f"policy file not found: {path}")
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            members = {name: data[name] for name in data.files}
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as error:
-        raise ValueError(f"{path} is not a readable mixture file (.npz): {error}") from None
+    members = load_npz(path, "mixture file (.npz)")  # a renamed .npy, text or a damaged zip: one clear line
     missing = {"header", "weights", "means", "covariances"} - set(members)
     if missing:
         raise ValueError(f"{path} is not a mixture file: missing member(s) {sorted(missing)}")

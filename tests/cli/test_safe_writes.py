@@ -3,11 +3,16 @@
 replaced only with --overwrite. Bags are real (written by export_bags, read by rosbags)."""
 from __future__ import annotations
 
+import json
 import os
+import shutil
 import socket
+import subprocess
 import sys
 import time
-import types
+from pathlib import Path
+
+import numpy as np
 
 import pytest
 
@@ -18,6 +23,7 @@ from pbdpomdp.io.rosbag import export_bags
 from tests.io.synthetic import make_demo
 
 TOO_MANY = str(WORKERS_PER_CORE * cores() + 1)
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _one_line_error(capsys, *needles):
@@ -54,17 +60,13 @@ def no_import(monkeypatch):
 
 @pytest.fixture
 def protocol(monkeypatch):
-    """A stub of the teachers' protocol that records whether it ran."""
-    calls = []
+    """Fails the test if the teachers' protocol is simulated (the checks must come first)."""
+    import pbdpomdp.cli.data as data
 
-    def run_protocol(seed, trials_per_socket=15, *, n_jobs=1, progress=None):
-        calls.append(n_jobs)
-        return DemoSet([make_demo(seed + i, steps=20, meta={"socket": "A", "success": True}) for i in range(2)])
+    def forbidden(*args, **kwargs):
+        raise AssertionError("the protocol ran before the flags were checked")
 
-    module = types.ModuleType("pbdpomdp.protocol")
-    module.run_protocol = run_protocol
-    monkeypatch.setitem(sys.modules, "pbdpomdp.protocol", module)
-    return calls
+    monkeypatch.setattr(data, "_run_protocol", forbidden)
 
 
 def _unwritable(tmp_path):
@@ -162,7 +164,7 @@ def test_study_out_must_be_a_writable_folder(tmp_path, capsys):
     _one_line_error(capsys, "--out", "not writable")
 
 
-def test_study_keeps_a_finished_report_unless_overwrite(tmp_path, capsys, monkeypatch):
+def test_study_keeps_a_finished_report_unless_overwrite(tmp_path, capsys):
     out = tmp_path / "s"
     out.mkdir()
     (out / "report.md").write_text("finished")
@@ -208,7 +210,7 @@ def test_demo_runs_inf_is_refused(capsys):
 def test_teachers_jobs_bounds(protocol, tmp_path, capsys, value):
     assert main(["teachers", "--out", str(tmp_path / "t"), "--jobs", value]) == 2
     _one_line_error(capsys, "--jobs")
-    assert protocol == [] and _tree(tmp_path) == []
+    assert _tree(tmp_path) == []
 
 
 @pytest.mark.parametrize("fmt, existing", [("npz", "teachers.npz"), ("ros1", "index.json")])
@@ -216,14 +218,13 @@ def test_teachers_refuses_existing_output_before_simulating(protocol, tmp_path, 
     (tmp_path / existing).write_text("precious")
     assert main(["teachers", "--out", str(tmp_path), "--format", fmt, "--trials", "1"]) == 2
     _one_line_error(capsys, "--overwrite")
-    assert protocol == [] and (tmp_path / existing).read_text() == "precious"
+    assert (tmp_path / existing).read_text() == "precious"
 
 
 def test_teachers_out_is_a_file(protocol, tmp_path, capsys):
     (tmp_path / "t").write_text("x")
     assert main(["teachers", "--out", str(tmp_path / "t")]) == 2
     _one_line_error(capsys, "--out", "is a file")
-    assert protocol == []
 
 
 def test_learn_checks_out_before_loading(tmp_path, capsys):
@@ -239,3 +240,129 @@ def test_bench_json_needs_overwrite(tmp_path, capsys):
     assert main(["bench", "pmf", "--quick", "--json", str(target)]) == 2
     _one_line_error(capsys, "--json", "--overwrite")
     assert target.read_text() == "precious"
+
+
+@pytest.mark.parametrize("value", ["0", TOO_MANY])
+def test_bench_workers_bounds(tmp_path, capsys, value):
+    assert main(["bench", "filters", "--quick", "--workers", value, "--json", str(tmp_path / "f.json")]) == 2
+    _one_line_error(capsys, "--workers")
+    assert _tree(tmp_path) == []
+
+
+def test_bench_pmf_has_no_workers(capsys):
+    assert main(["bench", "pmf", "--quick", "--workers", "2"]) == 2
+    _one_line_error(capsys, "--workers", "bench pmf runs in this process only")
+
+
+def test_bench_filters_keeps_earlier_plots_unless_overwrite(tmp_path, capsys):
+    (tmp_path / "filters_scaling.png").write_bytes(b"precious")
+    assert main(["bench", "filters", "--quick", "--json", str(tmp_path / "f.json")]) == 2
+    _one_line_error(capsys, "filters_scaling.png", "--overwrite")
+    assert _tree(tmp_path) == ["filters_scaling.png"]
+
+
+def test_study_workers_minus_one_means_all_cores(tmp_path, capsys):
+    # -1 passes the --workers check (import takes it too): the error is the next flag's
+    assert main(["study", "exp1", "--workers", "-1", "--runs", "inf", "--out", str(tmp_path / "s")]) == 2
+    assert "--workers" not in _one_line_error(capsys, "--runs")
+
+
+# -- bad files --------------------------------------------------------------------------------
+@pytest.mark.parametrize("content, needle", [
+    ("npy", "a single .npy array, not an .npz archive"),
+    ("[]", "it is text"),
+    ("", "empty"),
+    ("binary", "not an .npz (zip) archive"),
+])
+def test_learn_reports_a_file_that_is_not_an_npz(tmp_path, capsys, content, needle):
+    data = tmp_path / "demos.npz"
+    if content == "npy":
+        np.save(tmp_path / "demos.npy", np.zeros((4, 3)))
+        (tmp_path / "demos.npy").rename(data)  # a .npy renamed .npz (was: TypeError traceback)
+    elif content == "binary":
+        data.write_bytes(bytes(range(200, 256)))
+    else:
+        data.write_text(content)
+    assert main(["learn", str(data), "--policy", "gmm", "--out", str(tmp_path / "p.npz")]) == 2
+    _one_line_error(capsys, str(data), "DemoSet file", needle)
+    assert not (tmp_path / "p.npz").exists()
+
+
+def test_a_policy_file_that_is_an_npy_is_named(tmp_path):
+    from pbdpomdp.policy.gmm import GaussianMixture
+
+    np.save(tmp_path / "p.npy", np.zeros(3))
+    (tmp_path / "p.npy").rename(tmp_path / "p.npz")
+    with pytest.raises(ValueError, match="p.npz is not a readable mixture file .* single .npy array"):
+        GaussianMixture.load(tmp_path / "p.npz")
+
+
+def test_import_transform_npy_that_is_an_npz(bags, tmp_path, capsys):
+    np.savez(tmp_path / "t.npz", matrix=np.eye(4))
+    (tmp_path / "t.npz").rename(tmp_path / "t.npy")
+    assert main(["import", str(bags), "--out", str(tmp_path / "d.npz"), "--transform", str(tmp_path / "t.npy"),
+                 "--no-beliefs"]) == 2
+    _one_line_error(capsys, "--transform", "an .npz archive, not a single .npy array")
+    assert not (tmp_path / "d.npz").exists()
+
+
+# -- a study store with a bad rollout file and planted symlinks, through the real command -----
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    """``pbdpomdp ARGS`` in a fresh process (its real stderr and exit code)."""
+    env = dict(os.environ, MPLBACKEND="Agg")
+    return subprocess.run([sys.executable, "-m", "pbdpomdp", *args], cwd=str(ROOT), env=env,
+                          capture_output=True, text=True, timeout=600)
+
+
+#: The cheapest study that keeps a rollout store: 4 teachers, 1 trial per socket (~20 s on 2 cores).
+STUDY = ("study", "teachers", "--quick", "--runs", "0.5")
+
+
+@pytest.fixture(scope="module")
+def finished_study(tmp_path_factory):
+    out = tmp_path_factory.mktemp("study") / "s"
+    done = _cli(*STUDY, "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+def _copy(study: Path, tmp_path: Path) -> Path:
+    out = tmp_path / "s"
+    shutil.copytree(study, out, symlinks=True)
+    return out
+
+
+def _errors(stderr: str) -> list[str]:
+    assert "Traceback" not in stderr, stderr
+    return [line for line in stderr.splitlines() if "error:" in line]
+
+
+def test_a_rollout_file_holding_an_empty_array_is_named_and_recomputed(finished_study, tmp_path):
+    out = _copy(finished_study, tmp_path)
+    rollout = sorted((out / "rollouts").glob("teachers__*.json"))[0]
+    rollout.write_text("[]")  # was: AttributeError traceback
+    done = _cli(*STUDY, "--out", str(out), "--overwrite")
+    assert done.returncode == 0 and _errors(done.stderr) == [], done.stderr
+    warned = [line for line in done.stderr.splitlines() if str(rollout) in line]
+    assert len(warned) == 1 and "it holds an array, not a rollout record; recomputing it" in warned[0]
+    record = json.loads(rollout.read_text())
+    assert isinstance(record, dict) and "sha256" in record  # recomputed and stored again
+
+
+def test_a_study_does_not_write_through_planted_symlinks(finished_study, tmp_path):
+    out = _copy(finished_study, tmp_path)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (out / "results.json.tmp").symlink_to(elsewhere / "planted.json")  # the old fixed temporary name
+    shutil.rmtree(out / "figures")
+    (out / "figures").symlink_to(elsewhere, target_is_directory=True)
+    done = _cli(*STUDY, "--out", str(out), "--overwrite")
+    assert done.returncode == 2
+    (error,) = _errors(done.stderr)
+    assert f"{out / 'figures'} is a symbolic link inside the output folder" in error
+    assert _tree(elsewhere) == []  # nothing written outside --out
+    (out / "figures").unlink()
+    done = _cli(*STUDY, "--out", str(out), "--overwrite")
+    assert done.returncode == 0 and _errors(done.stderr) == [], done.stderr
+    assert (out / "figures" / "teachers.png").is_file() and _tree(elsewhere) == []
+    assert (out / "results.json.tmp").is_symlink()  # left alone, never opened
