@@ -20,9 +20,16 @@ from pbdpomdp import __version__
 COMMANDS: tuple[str, ...] = ("demo", "study", "learn", "data", "bench")
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (argparse prints the whole usage first)."""
+
+    def error(self, message: str):  # noqa: D102 - argparse's hook
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the top-level parser with every registered subcommand."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="pbdpomdp",
         description="Learn haptic search policies from demonstrations in belief space (RL-PbD-POMDP).",
     )

@@ -17,12 +17,11 @@ import numpy as np
 import pytest
 
 from pbdpomdp.cli import main
-from pbdpomdp.cli._checks import WORKERS_PER_CORE, cores
 from pbdpomdp.io.dataset import DemoSet
 from pbdpomdp.io.rosbag import export_bags
 from tests.io.synthetic import make_demo
 
-TOO_MANY = str(WORKERS_PER_CORE * cores() + 1)
+TOO_MANY = str(4 * len(os.sched_getaffinity(0)) + 1)  # one more than 4 x the cores
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -125,7 +124,7 @@ def test_import_checks_out_before_reading_any_bag(bags, tmp_path, capsys, no_imp
         out.symlink_to(tmp_path / "elsewhere.npz")
         needle = "symbolic link"
     before = _tree(tmp_path)
-    assert main(["import", str(bags), "--out", str(out), "--overwrite"]) == 2
+    assert main(["import", str(bags), "--out", str(out)]) == 2
     _one_line_error(capsys, "--out", needle)
     assert _tree(tmp_path) == before
 
@@ -203,7 +202,16 @@ def test_demo_runs_inf_is_refused(capsys):
     with pytest.raises(SystemExit) as exit_:
         main(["demo", "--runs", "inf"])
     assert exit_.value.code == 2
-    assert "must be a positive integer, got inf" in capsys.readouterr().err
+    _one_line_error(capsys, "--runs", "must be a positive integer, got inf")  # no usage block either
+
+
+@pytest.mark.parametrize("argv, needle", [(["import", "b", "--out", "d.npz", "--workers", "many"], "invalid int"),
+                                          (["study", "exp1", "--runs", "lots"], "invalid float")])
+def test_a_value_of_the_wrong_type_is_one_line(capsys, argv, needle):
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
+    _one_line_error(capsys, needle, f"see pbdpomdp {argv[0]} --help")
 
 
 @pytest.mark.parametrize("value", ["0", TOO_MANY])
