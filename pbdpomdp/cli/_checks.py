@@ -85,7 +85,7 @@ def scheduler(address: str | None, timeout: float = SCHEDULER_TIMEOUT) -> None:
         host, port = parts.hostname, parts.port
     except ValueError:
         host = port = None
-    if parts.scheme not in ("tcp", "tls", "ws", "wss") or not host or port is None:
+    if parts.scheme not in ("tcp", "tls", "ws") or not host or port is None:  # the Runner's schemes
         raise ValueError(f"--scheduler must be an address like tcp://HOST:PORT, got {address!r}")
     try:
         with socket.create_connection((host, port), timeout=timeout):
