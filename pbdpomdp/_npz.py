@@ -39,16 +39,22 @@ def _what_it_is(head: bytes) -> str | None:
     return f"it is not an .npz (zip) archive (it starts with {head[:4]!r})"
 
 
+def _check_file(path: Path, what: str) -> None:
+    if path.is_dir():
+        raise ValueError(f"{what} {path} is a directory, not a file")
+    if not path.is_file():
+        raise FileNotFoundError(f"{what} {path} does not exist")
+
+
 def load_npz(path: str | os.PathLike, what: str) -> dict[str, np.ndarray]:
     """Every array of the ``.npz`` archive at ``path``, read without pickle (a dict, member -> array).
 
     ``what`` names the kind of file in the messages (e.g. ``"DemoSet file"``). Raises
-    ``FileNotFoundError`` if ``path`` is no file, ``ValueError`` (one line naming ``path``) if it is not
-    an ``.npz`` archive or a member cannot be read (truncated, corrupt, object arrays).
+    ``FileNotFoundError`` if ``path`` does not exist, ``ValueError`` (one line naming ``path``) if it is not
+    a directory, not an ``.npz`` archive, or a member cannot be read (truncated, corrupt, object arrays).
     """
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{what} {path} does not exist")
+    _check_file(path, what)
     try:
         with open(path, "rb") as stream:
             head = stream.read(8)
@@ -69,8 +75,7 @@ def load_npy(path: str | os.PathLike, what: str) -> np.ndarray:
     """The single array of the ``.npy`` file at ``path``, read without pickle; one-line ``ValueError``
     (naming ``path`` and ``what``) if it is an ``.npz`` archive, text, or damaged."""
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{what} {path} does not exist")
+    _check_file(path, what)
     with open(path, "rb") as stream:
         head = stream.read(8)
     if not head.startswith(NPY_MAGIC):

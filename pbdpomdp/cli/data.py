@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import inspect
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -197,6 +198,9 @@ def run_import(args: argparse.Namespace) -> int:
     _checks.output_file(args.out, args.overwrite)
     if not args.out.parent.is_dir():
         raise FileNotFoundError(f"--out directory {args.out.parent} does not exist")
+    tau = args.active_threshold
+    if tau is not None and not (math.isfinite(tau) and 0.0 <= tau < 1.0):  # as the filter wants, but before the import
+        raise ValueError(f"--active-threshold must be in [0, 1), got {tau}")
     options = _options(args)
     bags, errors = find_bags(args.paths)
     with _bar(len(bags), "importing") as bar:

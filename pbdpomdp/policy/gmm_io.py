@@ -72,7 +72,7 @@ def save(model: GaussianMixture, path: str | os.PathLike, metadata: Mapping[str,
 
 def load(cls: type[GaussianMixture], path: str | os.PathLike) -> GaussianMixture:
     """:meth:`GaussianMixture.load <pbdpomdp.policy.gmm.GaussianMixture.load>`: the ``cls`` model saved at ``path``."""
-    if not os.path.isfile(path):
+    if not os.path.exists(path):
         raise FileNotFoundError(f"policy file not found: {path}")
     members = load_npz(path, "mixture file (.npz)")  # a renamed .npy, text or a damaged zip: one clear line
     missing = {"header", "weights", "means", "covariances"} - set(members)

@@ -136,6 +136,13 @@ def test_import_workers_bounds(bags, tmp_path, capsys, no_import, value):
     assert _tree(tmp_path) == []
 
 
+@pytest.mark.parametrize("value", ["nan", "inf", "-1e-13", "1"])
+def test_import_active_threshold_is_checked_before_reading_any_bag(bags, tmp_path, capsys, no_import, value):
+    assert main(["import", str(bags), "--out", str(tmp_path / "d.npz"), f"--active-threshold={value}"]) == 2
+    _one_line_error(capsys, "--active-threshold must be in [0, 1)")
+    assert _tree(tmp_path) == []
+
+
 def test_import_workers_minus_one_means_all_cores(bags, tmp_path):
     assert main(["import", str(bags), "--out", str(tmp_path / "d.npz"), "--workers", "-1", "--no-beliefs"]) == 0
 
