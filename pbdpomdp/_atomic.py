@@ -19,13 +19,14 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import BinaryIO
 
 __all__ = ["UnsafePathError", "check_target", "make_dirs", "open_atomic", "write_bytes", "write_text",
-           "file_mode", "writable_dir_error"]
+           "staging_dir", "move_into_place", "file_mode", "writable_dir_error"]
 
 
 class UnsafePathError(ValueError):
@@ -141,6 +142,42 @@ def write_text(path: str | os.PathLike, text: str, *, root: str | os.PathLike | 
                encoding: str = "utf-8", mkdir: bool = True) -> Path:
     """Write ``text`` (encoded with ``encoding``) to ``path`` atomically; returns the Path written."""
     return write_bytes(path, text.encode(encoding), root=root, mkdir=mkdir)
+
+
+@contextlib.contextmanager
+def staging_dir(directory: str | os.PathLike, *, root: str | os.PathLike | None = None) -> Iterator[Path]:
+    """A fresh private folder inside ``directory`` (:func:`tempfile.mkdtemp`: a unique name, mode 0700)
+    for writers that need a path rather than a stream (a ROS bag, a folder of bags). It is removed,
+    with whatever is left in it, when the block ends; move results out with :func:`move_into_place`.
+    ``directory`` is created when missing (with ``root``, checked for symlinks as in :func:`make_dirs`).
+    """
+    staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=make_dirs(directory, root)))
+    try:
+        yield staging
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def move_into_place(staged: str | os.PathLike, target: str | os.PathLike, *,
+                    root: str | os.PathLike | None = None) -> Path:
+    """Rename ``staged`` (a file or a folder written in ``target``'s directory) to ``target``.
+
+    A symlink at ``target`` (or, with ``root``, between ``root`` and it) is refused, never replaced or
+    followed. A file replaces a file atomically (:func:`os.replace`); a folder (a ROS 2 bag) or a
+    file over a folder first removes the old one, which :func:`os.replace` cannot overwrite. The mode
+    is the one ``staged``'s writer gave it (``open``/``mkdir``: the umask's). Returns ``target``.
+    """
+    staged, target = Path(staged), Path(target)
+    if target.is_symlink():
+        raise UnsafePathError(f"{target} is a symbolic link: refusing to replace it")
+    if root is not None:
+        _refuse_links_below(Path(root), _inside(target, Path(root))[:-1])
+    if target.is_dir():
+        shutil.rmtree(target)
+    elif staged.is_dir() and target.exists():
+        target.unlink()
+    os.replace(staged, target)
+    return target
 
 
 def writable_dir_error(directory: str | os.PathLike) -> str | None:

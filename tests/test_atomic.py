@@ -8,7 +8,8 @@ import os
 import numpy as np
 import pytest
 
-from pbdpomdp._atomic import UnsafePathError, make_dirs, open_atomic, write_bytes, write_text
+from pbdpomdp._atomic import (UnsafePathError, make_dirs, move_into_place, open_atomic, staging_dir, write_bytes,
+                              write_text)
 from pbdpomdp.io.dataset import DemoSet
 from pbdpomdp.policy.gmm import GaussianMixture
 from pbdpomdp.studies.common.figures.canvas import new_figure, save_png
@@ -150,3 +151,33 @@ def test_a_policy_is_not_saved_through_a_symlink(outside):
     with pytest.raises(UnsafePathError):
         _mixture().save(out / "policy.npz")
     assert _names(elsewhere) == []
+
+
+def test_move_into_place_replaces_files_and_folders_but_not_links(outside):
+    elsewhere, out = outside
+    (out / "bag.bag").write_text("old")
+    (out / "bag2").mkdir()
+    (out / "bag2" / "old.db3").write_text("old")
+    with staging_dir(out) as staging:
+        (staging / "bag.bag").write_text("new")
+        (staging / "bag2").mkdir()
+        (staging / "bag2" / "new.db3").write_text("new")
+        move_into_place(staging / "bag.bag", out / "bag.bag")
+        move_into_place(staging / "bag2", out / "bag2", root=out)
+        (out / "link").symlink_to(elsewhere, target_is_directory=True)
+        (staging / "link").mkdir()
+        with pytest.raises(UnsafePathError, match="symbolic link"):
+            move_into_place(staging / "link", out / "link")
+        assert staging.is_dir() and staging.parent == out
+    assert (out / "bag.bag").read_text() == "new" and _names(out / "bag2") == ["new.db3"]
+    assert _names(out) == ["bag.bag", "bag2", "link"] and _names(elsewhere) == []  # the staging folder is gone
+
+
+def test_a_bag_is_not_exported_through_a_planted_symlink(outside):
+    from pbdpomdp.io.rosbag import export_bags
+
+    elsewhere, out = outside
+    (out / "trial_000.bag").symlink_to(elsewhere / "victim.bag")
+    with pytest.raises(UnsafePathError, match="symbolic link"):
+        export_bags([make_demo(0, steps=20)], out, overwrite=True)
+    assert _names(elsewhere) == [] and _names(out) == ["trial_000.bag"]

@@ -26,8 +26,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import shutil
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, Literal
@@ -35,7 +33,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from pbdpomdp._atomic import UnsafePathError, write_text
+from pbdpomdp._atomic import UnsafePathError, move_into_place, staging_dir, write_text
 from pbdpomdp.io.dataset import DEFAULT_PRIOR, DemoSet, Demonstration
 from pbdpomdp.io.rosbag import codec
 from pbdpomdp.io.rosbag._parallel import check_jobs, run_each
@@ -136,13 +134,6 @@ def _write_bag(demo: Demonstration, path: Path, fmt: BagFormat, storage: Storage
             _write_messages(writer, fmt, demo, **options)
 
 
-def _remove(path: Path) -> None:
-    if path.is_dir() and not path.is_symlink():
-        shutil.rmtree(path)
-    elif path.exists() or path.is_symlink():
-        path.unlink()
-
-
 def export_bag(demo: Demonstration, path: str | os.PathLike, *, format: BagFormat | None = None,
                storage: Storage = "sqlite3", twist: bool = True, epoch: float = 0.0, frame_id: str = "wall",
                start_position: np.ndarray | None = None, ros2_version: Literal[8, 9] = 8,
@@ -202,18 +193,11 @@ def export_bag(demo: Demonstration, path: str | os.PathLike, *, format: BagForma
         raise UnsafePathError(f"bag {path} is a symbolic link: refusing to replace it")
     if path.exists() and not overwrite:
         raise FileExistsError(f"bag {path} exists already (pass overwrite=True to replace it)")
-    staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
-    try:
+    with staging_dir(path.parent) as staging:
         tmp = staging / path.name
         _write_bag(demo, tmp, fmt, storage, ros2_version, compression, twist=twist, epoch_ns=int(round(epoch * 1e9)),
                    frame_id=frame_id, start_position=start_position)
-        if path.is_symlink():  # planted while the bag was written
-            raise UnsafePathError(f"bag {path} is a symbolic link: refusing to replace it")
-        if path.exists():
-            _remove(path)
-        os.replace(tmp, path)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
+        move_into_place(tmp, path)  # a symlink planted while the bag was written is refused too
     return path
 
 
@@ -246,8 +230,7 @@ def export_bags(demos: DemoSet | Sequence[Demonstration], out_dir: str | os.Path
     if clashes and not overwrite:
         raise FileExistsError(f"{out_dir} already holds {clashes[:5]}{' ...' if len(clashes) > 5 else ''} "
                               "(pass overwrite=True to replace)")
-    staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=out_dir))
-    try:
+    with staging_dir(out_dir) as staging:
         tasks = [(demo, staging / name, format, storage, options) for name, demo in zip(names, demos)]
         failure = None
         for result in run_each(_export_task, tasks, n_jobs, expected=COLLECTED_ERRORS):
@@ -265,14 +248,8 @@ def export_bags(demos: DemoSet | Sequence[Demonstration], out_dir: str | os.Path
             "bags": [{"file": name, "meta": demo.meta, "samples": len(demo)} for name, demo in zip(names, demos)],
         }
         for name in names:
-            if (out_dir / name).is_symlink():  # planted while the bags were written
-                raise UnsafePathError(f"{out_dir / name} is a symbolic link: refusing to replace it")
-            if (out_dir / name).exists():
-                _remove(out_dir / name)
-            os.replace(staging / name, out_dir / name)
+            move_into_place(staging / name, out_dir / name, root=out_dir)  # a symlink planted meanwhile is refused
         write_text(out_dir / INDEX_NAME, json.dumps(index, indent=1), root=out_dir)  # the index last
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
     return [out_dir / name for name in names]
 
 
