@@ -3,8 +3,10 @@ returning small synthetic demonstrations, so these tests do not depend on the si
 from __future__ import annotations
 
 import json
+import subprocess
 import sys
 import types
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +15,7 @@ from pbdpomdp.cli import main
 from pbdpomdp.io.dataset import DemoSet
 from pbdpomdp.io.rosbag import export_bag
 from tests.io.synthetic import make_demo
+from tests.io.bags import gap_bag
 
 
 @pytest.fixture
@@ -70,13 +73,16 @@ def test_teachers_bags_then_import_round_trip(protocol, tmp_path, capsys, fmt):
     from pbdpomdp.estimation import PointMassFilter
     from pbdpomdp.world import World
 
-    direct = imported[1].replace(belief=None).with_beliefs(PointMassFilter(World.default("B"), active_threshold=1e-13))
+    # (demonstration i is replayed from seed i: the sticky mode's draws)
+    seed = lambda: np.random.default_rng(1)  # noqa: E731
+    direct = imported[1].replace(belief=None).with_beliefs(PointMassFilter(World.default("B"), active_threshold=1e-13),
+                                                            rng=seed())
     np.testing.assert_allclose(imported[1].belief, direct.belief)
     assert imported.meta["beliefs"]["active_threshold"] == 1e-13
     whole = tmp_path / "whole.npz"
     assert main(["import", str(out), "--out", str(whole), "--active-threshold", "0"]) == 0
     np.testing.assert_allclose(DemoSet.load(whole)[1].belief,
-                               direct.with_beliefs(PointMassFilter(World.default("B"))).belief)
+                               direct.with_beliefs(PointMassFilter(World.default("B")), rng=seed()).belief)
 
 
 def test_import_reports_bad_files_and_writes_the_good_ones(tmp_path, capsys):
@@ -127,3 +133,58 @@ def test_import_topic_flags_and_transform(tmp_path, capsys):
     assert "no twist topic '/nothing'" in capsys.readouterr().err
     assert main(["import", str(path), "--out", str(tmp_path / "x.txt")]) == 2
     assert "--out must be a .npz file" in capsys.readouterr().err
+
+
+# -- time, confinement and files that are not what they are named -------------------------------
+def test_import_splits_a_paused_recording_and_on_gap_chooses(tmp_path, capsys):
+    path, _ = gap_bag(tmp_path / "paused.bag", 60.0, twist=True)  # the twist times 60 s would be 2 m
+    out = tmp_path / "paused.npz"
+    assert main(["import", str(path), "--out", str(out), "--socket", "A"]) == 0
+    captured = capsys.readouterr()
+    assert "2 demonstrations with beliefs written" in captured.out
+    demos = DemoSet.load(out)
+    assert [d.meta["import"]["part"]["index"] for d in demos] == [0, 1]
+    assert all(d.meta["import"]["velocity_from"] == "twist" and np.diff(d.time).max() < 0.005 for d in demos)
+    assert main(["import", str(path), "--out", str(tmp_path / "cut.npz"), "--on-gap", "cut", "--no-beliefs"]) == 0
+    assert len(DemoSet.load(tmp_path / "cut.npz")) == 1
+    capsys.readouterr()
+    refused = tmp_path / "refused.npz"
+    assert main(["import", str(path), "--out", str(refused), "--on-gap", "error", "--no-beliefs"]) == 2
+    err = capsys.readouterr().err
+    assert "clock jumps forward by 60 s at t = 1.5 s on /ft_sensor/wrench" in err and not refused.exists()
+
+
+def test_import_with_beliefs_of_a_clock_jumping_by_1e6_s_takes_seconds(tmp_path):
+    path, _ = gap_bag(tmp_path / "jump.bag", 1e6, twist=True)  # a twist of 3.6 cm/s times 1e6 s: 36 km
+    out = tmp_path / "jump.npz"
+    done = subprocess.run([sys.executable, "-m", "pbdpomdp", "import", str(path), "--out", str(out), "--socket", "A"],
+                          capture_output=True, text=True, timeout=120,  # seconds, not a hang (it was > 10 min)
+                          cwd=Path(__file__).resolve().parents[2])
+    assert done.returncode == 0, done.stderr
+    assert "clock jumps forward by 1e+06 s at t = 1.5 s on /ft_sensor/wrench" in done.stderr
+    assert "2 demonstrations with beliefs written" in done.stdout
+    demos = DemoSet.load(out)
+    assert [d.meta["import"]["part"]["index"] for d in demos] == [0, 1]
+    assert all(np.all(np.isfinite(d.belief)) and np.diff(d.time).max() < 0.005 for d in demos)
+
+
+def test_import_refuses_index_entries_outside_the_folder(tmp_path, capsys):
+    folder = tmp_path / "session"
+    folder.mkdir()
+    export_bag(make_demo(30, steps=40), folder / "t0.bag")
+    export_bag(make_demo(31, steps=40), tmp_path / "secret.bag")
+    (folder / "index.json").write_text(json.dumps({"bags": [{"file": "t0.bag"}, {"file": "../secret.bag"},
+                                                            {"file": str(tmp_path / "secret.bag")}]}))
+    target = tmp_path / "set.npz"
+    assert main(["import", str(folder), "--out", str(target), "--no-beliefs"]) == 1
+    captured = capsys.readouterr()
+    lines = [line for line in captured.err.splitlines() if "refused" in line]
+    assert lines == [
+        f"pbdpomdp import: {folder / 'index.json'}: bag index entry 1 '../secret.bag' refused: a '..' component; "
+        f"the entries must name bags inside {folder}",
+        f"pbdpomdp import: {folder / 'index.json'}: bag index entry 2 {str(tmp_path / 'secret.bag')!r} refused: an "
+        f"absolute path; the entries must name bags inside {folder}",
+    ]
+    assert "Traceback" not in captured.err
+    assert [d.meta["import"]["file"] for d in DemoSet.load(target)] == [str(folder / "t0.bag")]
+
