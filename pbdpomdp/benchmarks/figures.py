@@ -5,13 +5,25 @@ filter of the benchmark.
 """
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
 
+from pbdpomdp._atomic import make_dirs, write_bytes
 from pbdpomdp.benchmarks.filters import log_log_slope
 
-__all__ = ["save_plots"]
+__all__ = ["save_plots", "PLOT_NAMES"]
+
+#: The files :func:`save_plots` writes into its folder (the CLI checks them before the benchmark runs).
+PLOT_NAMES = ("filters_scaling.png", "filters_accuracy.png")
+
+
+def _save(fig, path: Path) -> None:
+    """``fig`` as a 120-dpi PNG at ``path``, written atomically (a symlinked target is refused)."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=120)
+    write_bytes(path, buffer.getvalue())
 
 
 def save_plots(figures: dict, out_dir: Path) -> list[Path]:
@@ -19,7 +31,7 @@ def save_plots(figures: dict, out_dir: Path) -> list[Path]:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    out_dir.mkdir(parents=True, exist_ok=True)
+    make_dirs(out_dir)
     results, costs = figures["results"], figures["operation_costs"]
     fig = Figure(figsize=(11, 4.5))
     FigureCanvasAgg(fig)
@@ -41,8 +53,8 @@ def save_plots(figures: dict, out_dir: Path) -> list[Path]:
         ax.grid(True, which="both", alpha=0.3)
     fig.suptitle("Cost against size (log-log)")
     fig.tight_layout(rect=(0, 0, 1, 0.95))
-    scaling = out_dir / "filters_scaling.png"
-    fig.savefig(scaling, dpi=120)
+    scaling = out_dir / PLOT_NAMES[0]
+    _save(fig, scaling)
 
     fig = Figure(figsize=(15, 4.5))
     FigureCanvasAgg(fig)
@@ -61,6 +73,6 @@ def save_plots(figures: dict, out_dir: Path) -> list[Path]:
         ax.grid(True, which="both", alpha=0.3)
     fig.suptitle("Accuracy against time per step")
     fig.tight_layout(rect=(0, 0, 1, 0.95))
-    accuracy = out_dir / "filters_accuracy.png"
-    fig.savefig(accuracy, dpi=120)
+    accuracy = out_dir / PLOT_NAMES[1]
+    _save(fig, accuracy)
     return [scaling, accuracy]

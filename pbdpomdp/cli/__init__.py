@@ -20,9 +20,16 @@ from pbdpomdp import __version__
 COMMANDS: tuple[str, ...] = ("demo", "study", "learn", "data", "bench")
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (argparse prints the whole usage first)."""
+
+    def error(self, message: str):  # noqa: D102 - argparse's hook
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the top-level parser with every registered subcommand."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="pbdpomdp",
         description="Learn haptic search policies from demonstrations in belief space (RL-PbD-POMDP).",
     )
@@ -54,10 +61,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0 if args.command is None else 2
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, FileExistsError, KeyError) as error:
-        # Bad input is reported as one clear line, not a traceback (house rule: clear errors).
-        print(f"pbdpomdp {args.command}: error: {error}", file=sys.stderr)
+    except (ValueError, OSError, KeyError) as error:
+        # Bad input, or a file that cannot be read or written, is reported as one clear line, not a
+        # traceback (house rule: clear errors). OSError covers a full disk or a folder made read-only
+        # while the command ran (the flags themselves are checked before any work).
+        print(f"pbdpomdp {args.command}: error: {_one_line(error)}", file=sys.stderr)
         return 2
+
+
+def _one_line(error: BaseException) -> str:
+    """``error``'s message on one line (a KeyError's repr quotes are dropped)."""
+    text = str(error.args[0]) if isinstance(error, KeyError) and error.args else str(error)
+    return " ".join(text.split()) or type(error).__name__
 
 
 if __name__ == "__main__":  # pragma: no cover

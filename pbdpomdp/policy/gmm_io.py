@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import json
 import os
-import zipfile
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+from pbdpomdp._atomic import open_atomic
+from pbdpomdp._npz import load_npz
 
 if TYPE_CHECKING:
     from pbdpomdp.policy.gmm import GaussianMixture
@@ -56,7 +58,8 @@ def save(model: GaussianMixture, path: str | os.PathLike, metadata: Mapping[str,
         text = json.dumps(header, allow_nan=True)
     except (TypeError, ValueError) as error:
         raise ValueError(f"metadata must be JSON-serialisable: {error}") from None
-    with open(path, "wb") as handle:
+    # atomically (a unique temporary file, then a rename): a crash mid-write leaves the old file or none
+    with open_atomic(path) as handle:
         np.savez(
             handle,
             header=np.array(text),
@@ -71,11 +74,7 @@ def load(cls: type[GaussianMixture], path: str | os.PathLike) -> GaussianMixture
     """:meth:`GaussianMixture.load <pbdpomdp.policy.gmm.GaussianMixture.load>`: the ``cls`` model saved at ``path``."""
     if not os.path.exists(path):
         raise FileNotFoundError(f"policy file not found: {path}")
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            members = {name: data[name] for name in data.files}
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as error:
-        raise ValueError(f"{path} is not a readable mixture file (.npz): {error}") from None
+    members = load_npz(path, "mixture file (.npz)")  # a renamed .npy, text or a damaged zip: one clear line
     missing = {"header", "weights", "means", "covariances"} - set(members)
     if missing:
         raise ValueError(f"{path} is not a mixture file: missing member(s) {sorted(missing)}")

@@ -26,8 +26,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import shutil
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, Literal
@@ -35,6 +33,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from pbdpomdp._atomic import UnsafePathError, move_into_place, staging_dir, write_text
 from pbdpomdp.io.dataset import DEFAULT_PRIOR, DemoSet, Demonstration
 from pbdpomdp.io.rosbag import codec
 from pbdpomdp.io.rosbag._parallel import check_jobs, run_each
@@ -135,13 +134,6 @@ def _write_bag(demo: Demonstration, path: Path, fmt: BagFormat, storage: Storage
             _write_messages(writer, fmt, demo, **options)
 
 
-def _remove(path: Path) -> None:
-    if path.is_dir() and not path.is_symlink():
-        shutil.rmtree(path)
-    elif path.exists() or path.is_symlink():
-        path.unlink()
-
-
 def export_bag(demo: Demonstration, path: str | os.PathLike, *, format: BagFormat | None = None,
                storage: Storage = "sqlite3", twist: bool = True, epoch: float = 0.0, frame_id: str = "wall",
                start_position: np.ndarray | None = None, ros2_version: Literal[8, 9] = 8,
@@ -197,18 +189,15 @@ def export_bag(demo: Demonstration, path: str | os.PathLike, *, format: BagForma
         raise ValueError(f"epoch must be finite, got {epoch}")
     if not path.parent.is_dir():
         raise FileNotFoundError(f"cannot write bag {path}: directory {path.parent} does not exist")
-    if (path.exists() or path.is_symlink()) and not overwrite:
+    if path.is_symlink():
+        raise UnsafePathError(f"bag {path} is a symbolic link: refusing to replace it")
+    if path.exists() and not overwrite:
         raise FileExistsError(f"bag {path} exists already (pass overwrite=True to replace it)")
-    staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
-    try:
+    with staging_dir(path.parent) as staging:
         tmp = staging / path.name
         _write_bag(demo, tmp, fmt, storage, ros2_version, compression, twist=twist, epoch_ns=int(round(epoch * 1e9)),
                    frame_id=frame_id, start_position=start_position)
-        if path.exists() or path.is_symlink():
-            _remove(path)
-        os.replace(tmp, path)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
+        move_into_place(tmp, path)  # a symlink planted while the bag was written is refused too
     return path
 
 
@@ -233,12 +222,15 @@ def export_bags(demos: DemoSet | Sequence[Demonstration], out_dir: str | os.Path
     n_jobs = check_jobs(n_jobs)
     out_dir.mkdir(parents=True, exist_ok=True)
     names = [_bag_name(i, format) for i in range(len(demos))]
+    links = [n for n in names + [INDEX_NAME] if (out_dir / n).is_symlink()]
+    if links:
+        raise UnsafePathError(f"{out_dir} holds symbolic links named like its output ({links[:5]}): "
+                              "refusing to write through them")
     clashes = [n for n in names + [INDEX_NAME] if (out_dir / n).exists()]
     if clashes and not overwrite:
         raise FileExistsError(f"{out_dir} already holds {clashes[:5]}{' ...' if len(clashes) > 5 else ''} "
                               "(pass overwrite=True to replace)")
-    staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=out_dir))
-    try:
+    with staging_dir(out_dir) as staging:
         tasks = [(demo, staging / name, format, storage, options) for name, demo in zip(names, demos)]
         failure = None
         for result in run_each(_export_task, tasks, n_jobs, expected=COLLECTED_ERRORS):
@@ -255,13 +247,9 @@ def export_bags(demos: DemoSet | Sequence[Demonstration], out_dir: str | os.Path
             "storage": storage if format == "ros2" else None,
             "bags": [{"file": name, "meta": demo.meta, "samples": len(demo)} for name, demo in zip(names, demos)],
         }
-        (staging / INDEX_NAME).write_text(json.dumps(index, indent=1))
-        for name in names + [INDEX_NAME]:
-            if (out_dir / name).exists():
-                _remove(out_dir / name)
-            os.replace(staging / name, out_dir / name)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
+        for name in names:
+            move_into_place(staging / name, out_dir / name, root=out_dir)  # a symlink planted meanwhile is refused
+        write_text(out_dir / INDEX_NAME, json.dumps(index, indent=1), root=out_dir)  # the index last
     return [out_dir / name for name in names]
 
 

@@ -21,7 +21,6 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import os
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from pbdpomdp import __version__
+from pbdpomdp._atomic import make_dirs, write_text
 from pbdpomdp.studies.common.store_lock import FolderInUse, FolderLock
 
 __all__ = ["Task", "Runner", "RunSummary", "seed_sequence", "key_name", "StoreMismatch", "FolderInUse"]
@@ -96,9 +96,7 @@ def _execute(task: Task, seed: int) -> tuple[tuple[str, ...], dict]:
 
 
 def _write_atomic(path: Path, data: dict) -> None:
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(data))
-    os.replace(tmp, path)
+    write_text(path, json.dumps(data), root=path.parent)  # unique temporary file; a symlink is refused
 
 
 class Runner:
@@ -142,6 +140,7 @@ class Runner:
         """
         if self.store is None or self._lock is not None:
             return
+        make_dirs(self.store, root=self.store.parent)  # a symlinked store folder is refused, not followed
         self._lock = FolderLock(self.store)
 
     def close(self) -> None:
