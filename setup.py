@@ -18,7 +18,7 @@ setup(
     long_description_content_type="text/markdown",
     packages=find_packages(include=["pbdpomdp", "pbdpomdp.*"]),
     package_data={"pbdpomdp": ["envs/kuka/assets/*.xml"]},
-    python_requires=">=3.11,<3.12",
+    python_requires=">=3.11,<3.14",
     install_requires=[
         "numpy>=1.26",
         "scipy>=1.11",
