@@ -489,7 +489,7 @@ class DemoSet(Sequence):
             )
         try:
             return cls._from_members(members, header)
-        except (KeyError, TypeError, ValueError) as error:
+        except (KeyError, TypeError, ValueError, OverflowError) as error:  # OverflowError: a length beyond int64
             raise ValueError(f"{path}: inconsistent DemoSet file: {error}") from None
 
     @classmethod

@@ -6,7 +6,8 @@ intervals of 0, tiny (≤ 1 µs), ordinary (≤ 0.1 s) and large (≤ 10 s), any
 also contradictory ones. Every step must end within the time limits with either a ValueError or a
 valid state: a finite belief and evidence, a density that is finite, non-negative and sums to one.
 Replaying a demonstration (:meth:`Demonstration.with_beliefs`, the filter's own kernel loop when it
-has one) must give the beliefs of the step-by-step methods.
+has one) must give the beliefs of the step-by-step methods. A huge interval (10 km at 1 cm/s on the
+standard 1 cm grid, a clock jump of 1e6 s) must return at once, refused or valid.
 """
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ from pbdpomdp.estimation import Grid, registry
 from pbdpomdp.io.dataset import DEFAULT_PRIOR, Demonstration
 from pbdpomdp.world import Box, World
 
-from .limits import fuzz_settings, hard_limit
+from .limits import fuzz_settings, hard_limit, in_child_within
 
 WORLD = World.default("A")
 GRID = Grid([0.0, -0.44, -0.24], [0.56, 0.44, 0.24], 0.04)  # 4 cm cells: 14 × 22 × 12
@@ -124,3 +125,43 @@ def test_a_replayed_demonstration_has_the_beliefs_of_the_steps(filters, name, st
         logging.disable(logging.NOTSET)
     assert np.all(np.isfinite(replayed))
     np.testing.assert_allclose(replayed, stepped, rtol=1e-9, atol=1e-12)
+
+
+#: The filters whose ``predict`` carries the density one cell per pass over the grid, so that its cost
+#: grows with the displacement (issue 16, item 1: one pass whatever ``dt``; being fixed in estimation/).
+CELL_BY_CELL = {"pmf", "pmf-active", "pmf-coarse"}
+#: How long one huge step may take, s (a pass over the 1 cm grid takes milliseconds).
+HUGE_STEP_LIMIT = 3.0
+
+
+@pytest.fixture(scope="module")
+def fine_filters():
+    """One filter of each name on the standard 1 cm grid, reset and one ordinary step run."""
+    built = {name: registry.make(name, world=WORLD, grid=Grid.standard(), **OPTIONS.get(name, {}))
+             for name in registry.names()}
+    for f in built.values():
+        f.reset(PRIOR, np.random.default_rng(0))
+        f.predict(np.array([0.01, 0.0, 0.0]), 0.01)
+        f.update(0)
+    return built
+
+
+@pytest.mark.parametrize("name", [
+    pytest.param(name, marks=pytest.mark.xfail(
+        strict=True, raises=AssertionError,
+        reason="PointMassFilter.predict moves the density a cell per pass (_carry): 10 km on the 1 cm grid "
+               "does not return (1e5 s already takes ~10 s)"))
+    if name in CELL_BY_CELL else name
+    for name in registry.names()])
+def test_a_huge_interval_returns_at_once_refused_or_valid(fine_filters, name):
+    f = fine_filters[name]
+
+    def step() -> None:  # in a child process: a hang is killed there, the filter here is untouched
+        logging.disable(logging.WARNING)
+        f.predict(np.array([0.01, 0.0, 0.0]), 1e6)
+        _check_state(f, f.update(0))
+
+    try:
+        in_child_within(HUGE_STEP_LIMIT, step)
+    except ValueError as error:
+        assert str(error) and "\n" not in str(error), repr(error)

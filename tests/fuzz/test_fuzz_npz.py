@@ -26,9 +26,9 @@ from tests.io.synthetic import make_demo
 from .corrupt import damaged
 from .limits import fuzz_settings, hard_limit
 
-INT64 = st.integers(-2**63, 2**63 - 1)
-#: JSON values a doctored header may hold (integers within int64: beyond it see the xfail test below).
-JSON = st.recursive(st.none() | st.booleans() | INT64 | st.floats(allow_nan=False) | st.text(max_size=5),
+#: JSON values a doctored header may hold: integers of any size (beyond int64 too), ±Infinity
+#: (which Python's json reads and writes) and short strings.
+JSON = st.recursive(st.none() | st.booleans() | st.integers() | st.floats(allow_nan=False) | st.text(max_size=5),
                     lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=5), inner, max_size=3),
                     max_leaves=5)
 #: Real dtypes a doctored member may have (complex ones are cast to real with numpy's ComplexWarning).
@@ -119,14 +119,14 @@ def test_a_doctored_npz_is_loaded_valid_or_refused_by_name(saved, data):
         _check_load(path)
 
 
-@pytest.mark.xfail(strict=True, raises=OverflowError,
-                   reason="pbdpomdp/io/dataset.py DemoSet._from_members: int(length) beyond int64 raises an "
-                          "OverflowError that DemoSet.load does not turn into its ValueError")
-def test_a_length_beyond_int64_is_refused_by_name(saved, tmp_path):
+@pytest.mark.parametrize("length", [2**63, float("inf")])
+def test_a_length_beyond_int64_is_refused_by_name(saved, tmp_path, length):
+    """A length NumPy cannot hold (int(length) overflows int64, or is infinite) is a ValueError naming
+    the file, not an OverflowError."""
     members = _members(saved[0])
     header = json.loads(members["metadata"].tobytes())
-    header["demos"][0]["length"] = 2**63
+    header["demos"][0]["length"] = length
     members["metadata"] = np.frombuffer(json.dumps(header).encode("utf-8"), dtype=np.uint8)
     np.savez_compressed(tmp_path / "huge.npz", **members)
-    with pytest.raises(ValueError, match="huge.npz"):
+    with pytest.raises(ValueError, match=r"huge\.npz: inconsistent DemoSet file"):
         DemoSet.load(tmp_path / "huge.npz")
