@@ -20,6 +20,12 @@ from pbdpomdp import __version__
 COMMANDS: tuple[str, ...] = ("demo", "study", "learn", "data", "bench")
 
 
+def one_line(message: object) -> str:
+    """``str(message)`` on one line: its lines stripped and joined by spaces (some errors of the bag
+    reader quote a YAML document or a message definition; a user's error stays one line)."""
+    return " ".join(part.strip() for part in str(message).splitlines() if part.strip())
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the top-level parser with every registered subcommand."""
     parser = argparse.ArgumentParser(
@@ -56,7 +62,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except (ValueError, FileNotFoundError, FileExistsError, KeyError) as error:
         # Bad input is reported as one clear line, not a traceback (house rule: clear errors).
-        print(f"pbdpomdp {args.command}: error: {error}", file=sys.stderr)
+        print(f"pbdpomdp {args.command}: error: {one_line(error)}", file=sys.stderr)
         return 2
 
 

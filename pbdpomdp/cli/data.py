@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pbdpomdp.cli import one_line
 from pbdpomdp.world import SOCKET_KINDS
 
 NPZ_NAME = "teachers.npz"
@@ -206,7 +207,7 @@ def run_import(args: argparse.Namespace) -> int:
                 bar.update(1)
         demos = [d for d in demos if d is not None]
     for path, error in errors:
-        message = str(error)
+        message = one_line(error)
         print(f"pbdpomdp import: {message if str(path) in message else f'{path}: {message}'}", file=sys.stderr)
     if not demos:
         print("pbdpomdp import: no bag could be imported; nothing written", file=sys.stderr)

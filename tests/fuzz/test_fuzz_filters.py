@@ -104,12 +104,22 @@ def _replayed(name: str, f, steps) -> tuple[np.ndarray, np.ndarray]:
     return replayed, np.array(rows)
 
 
+#: Filters whose replay is known to differ from their steps: a deterministic xfail below instead of
+#: the fuzz test (a failing hypothesis test spends ~10 s shrinking). Fixed in estimation/: drop the entry.
+REPLAY_DIFFERS = {"pmf-coarse": "CoarseEntropyFilter forwards replay to the wrapped PMF (__getattr__): "
+                                "with_beliefs gets the fine grid's entropy, not the widened one"}
+
+
 @pytest.mark.parametrize("name", [
-    pytest.param(name, marks=pytest.mark.xfail(
-        strict=True, reason="CoarseEntropyFilter forwards replay to the wrapped PMF (__getattr__): "
-                            "with_beliefs gets the fine grid's entropy, not the widened one"))
-    if name == "pmf-coarse" else name
-    for name in registry.names()])
+    pytest.param(name, marks=pytest.mark.xfail(strict=True, reason=reason)) for name, reason in REPLAY_DIFFERS.items()])
+def test_a_replay_has_the_beliefs_of_the_steps(filters, name):
+    """The fuzz test's property on one fixed demonstration: 10 steps of 1 cm/s, the last two in contact."""
+    steps = [(np.array([0.01, 0.0, 0.0]), 0.01, 0)] * 8 + [(np.array([0.0, 0.01, 0.0]), 0.01, 1)] * 2
+    replayed, stepped = _replayed(name, filters[name], steps)
+    np.testing.assert_allclose(replayed, stepped, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", [name for name in registry.names() if name not in REPLAY_DIFFERS])
 @fuzz_settings(max_examples=15)
 @given(steps=st.lists(st.tuples(VELOCITY, INTERVAL, FEATURE), min_size=2, max_size=30))
 def test_a_replayed_demonstration_has_the_beliefs_of_the_steps(filters, name, steps):
