@@ -5,19 +5,23 @@ beliefs, one with a spin): its bytes damaged (a truncation, bit flips, a span ov
 archive that is a valid ``.npz`` but whose members were doctored — one dropped, replaced by another
 array (shape, dtype, values), or a field of its JSON header or of a demonstration's entry set to
 another JSON value. The load must end within the time limits with either a DemoSet of valid
-demonstrations (finite samples) or a ValueError naming the file; nothing else.
+demonstrations (finite samples) or a ValueError naming the file; nothing else. Through the CLI
+(``pbdpomdp learn``) a refused file is one line naming it, exit code 2 and nothing written.
 """
 from __future__ import annotations
 
+import io
 import json
 import tempfile
+from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import event, given, strategies as st
 from hypothesis.extra.numpy import array_shapes, arrays
 
+from pbdpomdp.cli import main
 from pbdpomdp.estimation import Grid, PointMassFilter
 from pbdpomdp.io.dataset import DemoSet
 from pbdpomdp.world import World
@@ -117,6 +121,31 @@ def test_a_doctored_npz_is_loaded_valid_or_refused_by_name(saved, data):
         path = Path(folder) / "doctored.npz"
         np.savez_compressed(path, **members)
         _check_load(path)
+
+
+@fuzz_settings(max_examples=25)
+@given(data=st.data(), how=st.sampled_from(["damaged", "doctored"]))
+def test_a_refused_npz_is_one_line_through_the_cli(saved, data, how):
+    """``pbdpomdp learn BAD.npz``: exit code 2, one line on stderr naming the file, no policy written
+    (a file that loads after all is the loader tests' case: it is not learned from here)."""
+    with tempfile.TemporaryDirectory(prefix="fuzz-npz-cli-") as folder:
+        path, out = Path(folder) / f"{how}.npz", Path(folder) / "policy.npz"
+        if how == "damaged":
+            path.write_bytes(data.draw(damaged(saved[0].read_bytes()), label="damage")[1])
+        else:
+            np.savez_compressed(path, **data.draw(doctored(_members(saved[0])), label="edits")[1])
+        try:
+            DemoSet.load(path)
+            event("loads: not through the CLI")
+            return
+        except ValueError:
+            event("refused")
+        err = io.StringIO()
+        with hard_limit(), redirect_stderr(err), redirect_stdout(io.StringIO()):
+            code = main(["learn", str(path), "--policy", "gmm", "--out", str(out)])
+        lines = err.getvalue().splitlines()
+        assert code == 2 and not out.exists(), (code, lines)
+        assert len(lines) == 1 and lines[0].startswith("pbdpomdp learn: error: ") and str(path) in lines[0], lines
 
 
 @pytest.mark.parametrize("length", [2**63, float("inf")])
