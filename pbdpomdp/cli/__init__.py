@@ -27,6 +27,17 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
 
 
+def one_line(message: object) -> str:
+    """A message (or an error's) on one line: whitespace and line breaks collapsed to single spaces (some
+    errors of the bag reader quote a YAML document or a message definition); a KeyError's repr quotes
+    are dropped, and an empty message is the error's type name."""
+    if isinstance(message, KeyError) and message.args:
+        text = str(message.args[0])
+    else:
+        text = str(message)
+    return " ".join(text.split()) or (type(message).__name__ if isinstance(message, BaseException) else "")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the top-level parser with every registered subcommand."""
     parser = _Parser(
@@ -65,14 +76,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         # Bad input, or a file that cannot be read or written, is reported as one clear line, not a
         # traceback (house rule: clear errors). OSError covers a full disk or a folder made read-only
         # while the command ran (the flags themselves are checked before any work).
-        print(f"pbdpomdp {args.command}: error: {_one_line(error)}", file=sys.stderr)
+        print(f"pbdpomdp {args.command}: error: {one_line(error)}", file=sys.stderr)
         return 2
-
-
-def _one_line(error: BaseException) -> str:
-    """``error``'s message on one line (a KeyError's repr quotes are dropped)."""
-    text = str(error.args[0]) if isinstance(error, KeyError) and error.args else str(error)
-    return " ".join(text.split()) or type(error).__name__
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -64,6 +64,14 @@ class CoarseEntropyFilter:
         params[S.ENTROPY_EXTRA] = self.extra_variance
         return (state, model, params), noise
 
+    def replay(self, velocity: np.ndarray, dt: np.ndarray, features: np.ndarray) -> np.ndarray | None:
+        """Beliefs (N, 4) of a recording in the wrapped filter's kernel loop with this wrapper's kernel (the
+        entropy widened); None without a kernel (the caller then calls the methods here)."""
+        kernel = self.kernel()
+        if kernel is None:
+            return None
+        return self.filter.replay(velocity, dt, features, kernel=kernel)
+
     def reset(self, prior: Any, rng: np.random.Generator) -> None:
         self.filter.reset(prior, rng)
 

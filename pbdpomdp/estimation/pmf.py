@@ -290,12 +290,14 @@ class PointMassFilter:
         covariance = cache[S.C_COV:S.C_COV + 9].reshape(3, 3) + variance * np.eye(3)
         return Belief._trusted(out[0:3].copy(), float(out[3]), cache[S.C_MEAN:S.C_MEAN + 3] + displacement, covariance)
 
-    def replay(self, velocity: np.ndarray, dt: np.ndarray, features: np.ndarray) -> np.ndarray | None:
+    def replay(self, velocity: np.ndarray, dt: np.ndarray, features: np.ndarray,
+               kernel: tuple | None = None) -> np.ndarray | None:
         """Beliefs (N, 4) [x̂^MAP, H] of the filter run over a recording — per sample predict(velocity[t]
         (N, 3) m/s, dt[t] (N,) s), update(features[t] (N,)), belief() — in one kernel loop
         (:func:`~pbdpomdp.estimation._pmf_step.replay`); None when the filter has no kernel (the caller
-        then calls the methods). Inputs are validated as the methods would."""
-        kernel = self.kernel()
+        then calls the methods). Inputs are validated as the methods would. ``kernel``: this filter's
+        :meth:`kernel` unless given (a wrapper's, with its own parameters)."""
+        kernel = self.kernel() if kernel is None else kernel
         if kernel is None:
             return None
         velocity = np.ascontiguousarray(velocity, dtype=np.float64)
