@@ -126,9 +126,8 @@ def _definition_damaged(bags, tmp_path) -> Path:
     return copy
 
 
-@pytest.mark.xfail(strict=True, reason="pbdpomdp/io/rosbag/read.py puts rosbags' multi-line error text (the "
-                                       "whole message definition) into the BagError message")
 def test_a_damaged_bags_error_is_one_line(bags, tmp_path):
+    """The library's BagError is one line too (rosbags' error quotes the whole message definition)."""
     with pytest.raises(BagError) as caught:
         import_bag(_definition_damaged(bags, tmp_path))
     assert "\n" not in str(caught.value), str(caught.value)

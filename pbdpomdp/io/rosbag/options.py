@@ -28,8 +28,9 @@ class BagError(ValueError):
 
     def __init__(self, path: Path | str, message: str) -> None:
         self.path = Path(path)
-        self.detail = message
-        super().__init__(f"{self.path}: {message}")
+        # One line: a reader's error can quote a YAML document or a whole message definition.
+        self.detail = " ".join(str(message).split())
+        super().__init__(f"{self.path}: {self.detail}")
 
     def __reduce__(self):  # pickled back from an import_bags worker process
         return type(self), (self.path, self.detail)
