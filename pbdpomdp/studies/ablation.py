@@ -95,6 +95,15 @@ def decisive_factors(verdicts: dict[tuple[str, str, str], str]) -> dict[str, int
     return out
 
 
+def cell_store_runner(runner: Runner | None, study: str) -> Runner | None:
+    """The runner for one cell: the same workers or cluster, its rollouts in ``STORE/study`` (a store
+    holds one study and config, and every cell has its own), so a killed ablation resumes cell by cell."""
+    if runner is None or runner.store is None:
+        return runner
+    return Runner(workers=runner.workers, scheduler=runner.scheduler, store=runner.store / study,
+                  progress=runner.progress)
+
+
 def _claim(finding: Finding) -> str:
     return finding.claim
 
@@ -110,9 +119,10 @@ def run(config: Config, runner: Runner | None = None) -> SearchResults:
     for cell in cells(config):
         study = f"{STUDY}-{'-'.join(cell)}"
         sub = cell_config(config, cell)
-        learned = exp1.study_policies(sub, runner)
-        cell_grouped = run_conditions(study, exp1.conditions(), exp1.policies_for(sub, learned, runner), sub.runs,
-                                      sub.settings, sub.seed, runner, sub.to_json())
+        cell_runner = cell_store_runner(runner, study)
+        learned = exp1.study_policies(sub, cell_runner)
+        cell_grouped = run_conditions(study, exp1.conditions(), exp1.policies_for(sub, learned, cell_runner), sub.runs,
+                                      sub.settings, sub.seed, cell_runner, sub.to_json())
         first = first or cell_grouped
         for condition, by_policy in cell_grouped.items():
             grouped[f"{label(cell)}: {condition}"] = by_policy
