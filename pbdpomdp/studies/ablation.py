@@ -108,8 +108,10 @@ def _claim(finding: Finding) -> str:
     return finding.claim
 
 
-def run(config: Config, runner: Runner | None = None) -> SearchResults:
-    """Run Experiment 1 in every cell; the findings of every cell and the table of which choice decides."""
+def run(config: Config, runner: Runner | None = None, learned: dict | None = None) -> SearchResults:
+    """Run Experiment 1 in every cell; the findings of every cell and the table of which choice decides.
+    ``learned``: GMM and Q-EM for every cell instead of each cell's own (tests; the belief choices then
+    change only the rollouts)."""
     if not isinstance(config, Config):
         raise ValueError(f"config must be an ablation Config, got {type(config).__name__}")
     grouped: dict = {}
@@ -120,8 +122,8 @@ def run(config: Config, runner: Runner | None = None) -> SearchResults:
         study = f"{STUDY}-{'-'.join(cell)}"
         sub = cell_config(config, cell)
         cell_runner = cell_store_runner(runner, study)
-        learned = exp1.study_policies(sub, cell_runner)
-        cell_grouped = run_conditions(study, exp1.conditions(), exp1.policies_for(sub, learned, cell_runner), sub.runs,
+        policies = exp1.policies_for(sub, learned or exp1.study_policies(sub, cell_runner), cell_runner)
+        cell_grouped = run_conditions(study, exp1.conditions(), policies, sub.runs,
                                       sub.settings, sub.seed, cell_runner, sub.to_json())
         first = first or cell_grouped
         for condition, by_policy in cell_grouped.items():
