@@ -25,13 +25,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT", help="run rollouts on a Dask cluster")
     parser.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (default ./pbdpomdp-study-NAME)")
     parser.add_argument("--quick", action="store_true", help="a small smoke run of the whole study")
+    parser.add_argument("--seed", type=int, default=None, metavar="S",
+                        help="root seed of the study (default: the study's own, 0); `all`: of every study")
     parser.add_argument("--overwrite", action="store_true",
                         help="replace the report of a finished study in --out (an interrupted one resumes without it)")
     parser.set_defaults(func=run)
 
 
 def run_study(name: str, *, quick: bool = False, runs: float | None = None, workers: int = 1,
-              scheduler: str | None = None, out: Path | None = None, progress: bool = True):
+              scheduler: str | None = None, out: Path | None = None, progress: bool = True,
+              seed: int | None = None):
     """Run study ``name`` and save its results into ``out``; returns (results, files written).
 
     ``out`` is locked for the whole run: a second run into it is refused at once (FolderInUse)."""
@@ -39,7 +42,7 @@ def run_study(name: str, *, quick: bool = False, runs: float | None = None, work
     from pbdpomdp.studies.common.store_lock import hold_folder
 
     study = registry.get(name)
-    config = study.config(quick, runs)
+    config = study.config(quick, runs, seed)
     out = Path(out) if out is not None else Path(f"pbdpomdp-study-{name}")
     with hold_folder(out), Runner(workers=workers, scheduler=scheduler, store=out / "rollouts") as runner:
         bar = _progress_bar(name) if progress else None
@@ -82,6 +85,8 @@ def _check(args: argparse.Namespace) -> None:
 
     args.workers = _checks.workers(args.workers)
     _checks.runs_factor(args.runs)
+    if args.seed is not None and args.seed < 0:
+        raise ValueError(f"--seed must be a non-negative integer, got {args.seed}")
     base = args.out if args.out is not None else Path(f"pbdpomdp-study-{args.name}")
     folders = [base] + ([base / name for name in registry.all_names()] if args.name == "all" else [])
     for folder in folders:
@@ -96,14 +101,14 @@ def run(args: argparse.Namespace) -> int:
     _check(args)
     if args.name != "all":
         _, files = run_study(args.name, quick=args.quick, runs=args.runs, workers=args.workers,
-                             scheduler=args.scheduler, out=args.out)
+                             scheduler=args.scheduler, out=args.out, seed=args.seed)
         print(f"{args.name}: wrote {len(files)} files; report: {_report(files)}")
         return 0
     base = args.out if args.out is not None else Path("pbdpomdp-study-all")
     findings, links = [], []
     for name in registry.all_names():
         results, files = run_study(name, quick=args.quick, runs=args.runs, workers=args.workers,
-                                   scheduler=args.scheduler, out=base / name)
+                                   scheduler=args.scheduler, out=base / name, seed=args.seed)
         found = getattr(results, "findings", None)
         findings.extend((found() if callable(found) else found) or [])
         links.append(f"- [{name}]({name}/report.md)")
@@ -111,7 +116,8 @@ def run(args: argparse.Namespace) -> int:
     from pbdpomdp.studies.common.report import write_report
 
     report = write_report(base, "All studies", [("Studies", "\n".join(links))], [],
-                          {"studies": list(registry.all_names()), "quick": args.quick, "runs": args.runs}, 0, findings)
+                          {"studies": list(registry.all_names()), "quick": args.quick, "runs": args.runs,
+                           "seed": args.seed}, 0 if args.seed is None else args.seed, findings)
     print(f"all: report {report}")
     return 0
 

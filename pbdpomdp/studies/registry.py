@@ -16,6 +16,7 @@ studies (``pbdpomdp study --help``) costs no import of numba kernels or MuJoCo.
 """
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import math
 from collections.abc import Callable
@@ -56,9 +57,15 @@ class Study:
         """The smoke-run config, ``Config.quick()``."""
         return self.config_class.quick()
 
-    def config(self, quick: bool = False, runs: float | None = None) -> Any:
-        """The study's config: quick or the thesis's default, every run count scaled by ``runs`` if given."""
+    def config(self, quick: bool = False, runs: float | None = None, seed: int | None = None) -> Any:
+        """The study's config: quick or the thesis's default, every run count scaled by ``runs`` and its
+        root seed replaced by ``seed`` if given (the teachers' protocol, learning and rollouts are all
+        seeded from it)."""
         config = self.quick_config() if quick else self.config_class()
+        if seed is not None:
+            if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+                raise ValueError(f"--seed must be a non-negative integer, got {seed!r}")
+            config = dataclasses.replace(config, seed=seed)
         if runs is not None:
             if not (math.isfinite(runs) and runs > 0):
                 raise ValueError(f"--runs must be positive and finite, got {runs}")

@@ -137,10 +137,28 @@ def test_study_all_quick_writes_one_report_with_every_finding(tmp_path, monkeypa
 
     # Two small studies stand for "all" (the full list is exercised by each study's own tests).
     monkeypatch.setattr(registry, "STUDIES", (registry.get("toy2d"), registry.get("teachers")))
-    assert main(["study", "all", "--quick", "--out", str(tmp_path)]) == 0
+    assert main(["study", "all", "--quick", "--seed", "3", "--out", str(tmp_path)]) == 0
     report = (tmp_path / "report.md").read_text()
     assert "[toy2d](toy2d/report.md)" in report and "[teachers](teachers/report.md)" in report
     assert "finding(s)" in report
+    # --seed reaches every study of `all`: their configs, results and reports say seed 3.
+    for name in ("toy2d", "teachers"):
+        assert "- seed: 3" in (tmp_path / name / "report.md").read_text()
+    assert json.loads((tmp_path / "teachers" / "results.json").read_text())["config"]["seed"] == 3
+
+
+def test_seed_replaces_every_studys_root_seed_and_is_checked(capsys, tmp_path):
+    from pbdpomdp.studies import registry
+
+    for name in registry.names():
+        study = registry.get(name)
+        assert study.config(seed=7).seed == 7 and study.config(quick=True, seed=7) == dataclasses.replace(
+            study.quick_config(), seed=7)
+        assert study.config().seed == study.config_class().seed
+    with pytest.raises(ValueError, match="--seed"):
+        registry.get("exp1").config(seed=-1)
+    assert main(["study", "exp1", "--quick", "--seed", "-2", "--out", str(tmp_path)]) == 2
+    assert "--seed must be a non-negative integer" in capsys.readouterr().err
 
 
 def test_a_results_folder_of_other_conditions_is_refused_not_resumed(tmp_path):
