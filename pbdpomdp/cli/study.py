@@ -85,8 +85,6 @@ def _check(args: argparse.Namespace) -> None:
 
     args.workers = _checks.workers(args.workers)
     _checks.runs_factor(args.runs)
-    if args.seed is not None and args.seed < 0:
-        raise ValueError(f"--seed must be a non-negative integer, got {args.seed}")
     base = args.out if args.out is not None else Path(f"pbdpomdp-study-{args.name}")
     folders = [base] + ([base / name for name in registry.all_names()] if args.name == "all" else [])
     for folder in folders:

@@ -96,9 +96,10 @@ def _changed(flags, pressed):
 
 
 @njit(cache=True)
-def _grow(bbox, shape, params):
+def _grow(bbox, shape, params, pad=1):
+    """With an active region, the box grown by ``pad`` cells (what a move or a diffusion pass may reach)."""
     if params[ACTIVE_THRESHOLD] > 0:
-        bbox[:] = K.expand_bbox(bbox, shape, 1)
+        bbox[:] = K.expand_bbox(bbox, shape, pad)
 
 
 @njit(cache=True)
@@ -128,8 +129,7 @@ def shift(state, model, params, axis, sign, cells=1):
     scal[LEFT] += left
     _changed(flags, pressed)
     flags[WHICH] = 1 - which
-    if params[ACTIVE_THRESHOLD] > 0:
-        bbox[:] = K.expand_bbox(bbox, _shape(pdfs), cells)
+    _grow(bbox, _shape(pdfs), params, cells)
     if held == 0.0 and left == 0.0 and valid:
         cache[C_MAP + axis] += sign * cells * params[RES]
         cache[C_MEAN + axis] += sign * cells * params[RES]
@@ -167,7 +167,6 @@ def whole_cells(offset, sign):
     return int(math.ceil(-0.5 - offset)) if offset < -0.5 else 0
 
 
-
 @njit(cache=True)
 def predict(state, model, params, dx, dy, dz, variance):
     """Motion update by the displacement (dx, dy, dz) m with noise ``variance`` m² per axis.
@@ -177,6 +176,10 @@ def predict(state, model, params, dx, dy, dz, variance):
     """
     pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
     res = params[RES]
+    shape = _shape(pdfs)
+    if (abs(offset[0] + dx / res) > shape[0] + 1 or abs(offset[1] + dy / res) > shape[1] + 1
+            or abs(offset[2] + dz / res) > shape[2] + 1):  # refused before any state changes
+        raise ValueError("the displacement carries the belief beyond the whole grid")
     left = scal[LEFT]
     offset[0] += dx / res
     offset[1] += dy / res
@@ -193,10 +196,7 @@ def predict(state, model, params, dx, dy, dz, variance):
         if flags[SENSED] and math.sqrt(cx * cx + cy * cy + cz * cz) >= params[CONV_EVERY]:
             scal[PENDING] += params[CONV_VARIANCE] / (res * res)
             scal[CONV_X], scal[CONV_Y], scal[CONV_Z] = 0.0, 0.0, 0.0
-    shape = _shape(pdfs)
     for axis in range(3):
-        if abs(offset[axis]) > shape[axis] + 1:
-            raise ValueError("the displacement carries the belief beyond the whole grid")
         for sign in (1, -1):
             side = 1 if sign > 0 else 0
             cells = whole_cells(offset[axis], sign)
@@ -488,6 +488,8 @@ def predict_numpy(state, model, params, dx, dy, dz, variance):
     """NumPy twin of :func:`predict`."""
     pdfs, bbox, offset, pressed, scal, flags, cache, mode, rng = state
     res = params[RES]
+    if np.any(np.abs(offset + np.array([dx, dy, dz]) / res) > np.array(pdfs.shape[1:]) + 1):
+        raise ValueError("the displacement carries the belief beyond the whole grid")
     left = scal[LEFT]
     offset += np.array([dx, dy, dz]) / res
     scal[TRAVEL] += float(np.linalg.norm([dx, dy, dz]))
@@ -498,8 +500,6 @@ def predict_numpy(state, model, params, dx, dy, dz, variance):
             scal[PENDING] += params[CONV_VARIANCE] / res**2
             scal[CONV_X:CONV_Z + 1] = 0.0
     for axis in range(3):
-        if abs(offset[axis]) > pdfs.shape[axis + 1] + 1:
-            raise ValueError("the displacement carries the belief beyond the whole grid")
         for sign in (1, -1):
             side = 1 if sign > 0 else 0
             cells = whole_cells(offset[axis], sign)

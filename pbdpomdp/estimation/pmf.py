@@ -245,17 +245,18 @@ class PointMassFilter:
         dt = check_dt(dt)
         self._require_reset()
         displacement = velocity * dt
-        extent = self.grid.upper - self.grid.lower
-        if np.any(np.abs(displacement) > extent):
-            raise ValueError(f"the displacement {displacement.tolist()} m (velocity × dt = {dt:g} s) carries the "
-                             f"belief beyond the whole grid ({extent.tolist()} m): split the interval or reset")
         dx, dy, dz = displacement.tolist()
         motion = self.motion
         if type(motion) is MotionModel:
             variance = motion.noise_per_metre * math.sqrt(dx * dx + dy * dy + dz * dz)
         else:  # (the convolution model's noise is applied by the kernel itself)
             variance = float(motion.variance(displacement))
-        S.predict(self._state(), self._model(), self.kernel_params(), dx, dy, dz, variance)
+        try:  # the kernel refuses a move beyond the whole grid before it changes anything
+            S.predict(self._state(), self._model(), self.kernel_params(), dx, dy, dz, variance)
+        except ValueError:
+            extent = (self.grid.upper - self.grid.lower).tolist()
+            raise ValueError(f"the displacement {displacement.tolist()} m (velocity × dt = {dt:g} s) carries the "
+                             f"belief beyond the whole grid ({extent} m): split the interval or reset") from None
 
     def update(self, feature: int) -> float:
         """Measurement update with feature code ``feature``; returns log p(ỹ_t | ỹ_{0:t−1}, ẋ_{0:t})."""
