@@ -50,7 +50,7 @@ def time_env(n: int) -> float:
 def time_kernel(n: int) -> float:
     env = env_registry.make("search", termination="budget", start=(0.01, 0.15, 0.0), seed=1)
     env.reset()
-    args = (env._lower, env._upper, env._tips, env._work, env._holes, env._params)
+    args = (env._lower, env._upper, env._pieces, env._tips, env._work, env._holes, env._params)
     noise = np.random.default_rng(2).standard_normal((n, C.N_NOISE))
     state, out = env._state, env._out
     cmds = commands(n)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pbdpomdp.shapes import Solid, Trapezoid
 from pbdpomdp.world import HOLE_RADIUS, Box, World
 
 __all__ = ["PinWorld", "pin_world"]
@@ -23,8 +24,8 @@ __all__ = ["PinWorld", "pin_world"]
 
 @dataclass(frozen=True, eq=False)
 class PinWorld(World):
-    """The world model in the configuration space of round pins: the socket's boxes grown by
-    ``pin_radius`` in y and z (not in x: the pins' ends are flat), so that the model's point tips
+    """The world model in the configuration space of round pins: the socket's solids (and the boxes
+    standing for them) grown by ``pin_radius`` in y and z (not in x: the pins' ends are flat), so that the model's point tips
     touch a grown side exactly when a robot's pin of that radius touches the real one.
 
     The filter's contact band, its anchoring of a new contact at the touched surface and its free
@@ -46,6 +47,7 @@ class PinWorld(World):
             raise ValueError(f"hole_capture must be a bool, got {self.hole_capture!r}")
         grow = np.array([0.0, r, r])
         object.__setattr__(self, "socket_boxes", tuple(Box(b.lower - grow, b.upper + grow) for b in self.socket_boxes))
+        object.__setattr__(self, "socket_solids", tuple(_grown(s, r) for s in self.socket_solids))
 
     def to_json(self) -> dict:
         return {**super().to_json(), "pin_radius": float(self.pin_radius), "hole_capture": self.hole_capture}
@@ -83,6 +85,24 @@ class PinWorld(World):
         if np.ndim(codes) == 0:
             return 0 if captured[0] else codes
         return np.where(captured, 0, codes)
+
+
+def _grown(solid: Solid, r: float) -> Solid:
+    """``solid`` grown by ``r`` in y and z: a box on every side; a trapezoid's top and bottom moved out
+    by r and its slanted sides by r along their normals (the lines continued to the new top and bottom)."""
+    if r == 0:
+        return solid
+    if isinstance(solid, Box):
+        grow = np.array([0.0, r, r])
+        return Box(solid.lower - grow, solid.upper + grow)
+    height = solid.zb - solid.za
+    sides = []
+    for ya, yb, sign in ((solid.yl_a, solid.yl_b, -1.0), (solid.yu_a, solid.yu_b, 1.0)):
+        slope = (yb - ya) / height  # dy/dz along the side
+        shift = sign * r * math.hypot(1.0, slope)  # horizontal shift for a normal offset of r
+        sides.append((ya + shift - slope * r, yb + shift + slope * r))
+    (yl_a, yl_b), (yu_a, yu_b) = sides
+    return Trapezoid(solid.x0, solid.x1, solid.za - r, solid.zb + r, yl_a, yl_b, max(yu_a, yl_a), max(yu_b, yl_b))
 
 
 def pin_world(world: World, pin_radius: float, hole_capture: bool = False) -> World:

@@ -29,6 +29,8 @@ from typing import Literal
 import numpy as np
 
 from pbdpomdp import _world_kernels as _wk
+from pbdpomdp.shapes import Box, Solid, _as_points, as_row, rasterise
+from pbdpomdp.sockets import RESOLUTION, SOCKET_KINDS, SOCKET_VARIANTS, socket_model
 
 __all__ = [
     "Box",
@@ -47,7 +49,6 @@ PLUG_TIPS = np.array([[0.0, 0.010, 0.0], [0.0, -0.010, 0.0], [0.0, 0.0, 0.005]])
 PLUG_TIPS.setflags(write=False)
 #: Radius of the socket's holes, metres; a tip within it (in y, z) of its hole centre is in the hole.
 HOLE_RADIUS = 0.0025
-SOCKET_KINDS = ("A", "B", "C")
 
 # Wrench thresholds of h(φ) (docs/architecture.md, "Task defaults": contact from wrench).
 CONTACT_FORCE = 1.0  # N, ‖F‖ at which contact is declared
@@ -69,111 +70,12 @@ class ContactFeature(enum.IntFlag):
     EDGE_NEG_Z = 16  # ... on its −z side (below)
 
 
-def _as_points(points: np.ndarray, name: str) -> tuple[np.ndarray, bool]:
-    """Validate positions of shape (3,) or (N, 3); return (N, 3) float64 and whether it was a single one."""
-    array = np.asarray(points, dtype=float)
-    single = array.ndim == 1
-    if single:
-        array = array[None, :]
-    if array.ndim != 2 or array.shape[1] != 3:
-        raise ValueError(f"{name} must have shape (3,) or (N, 3), got {np.shape(points)}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} contains NaN or inf")
-    return array, single
-
-
-@dataclass(frozen=True)
-class Box:
-    """An axis-aligned solid box, ``lower`` and ``upper`` corners (3,) in metres."""
-
-    lower: np.ndarray
-    upper: np.ndarray
-
-    def __post_init__(self) -> None:
-        lower = np.array(self.lower, dtype=float)
-        upper = np.array(self.upper, dtype=float)
-        if lower.shape != (3,) or upper.shape != (3,):
-            raise ValueError(f"Box corners must have shape (3,), got {lower.shape} and {upper.shape}")
-        if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))):
-            raise ValueError("Box corners must be finite")
-        if np.any(upper <= lower):
-            raise ValueError(f"Box upper {upper} must exceed lower {lower} on every axis")
-        lower.setflags(write=False)
-        upper.setflags(write=False)
-        object.__setattr__(self, "lower", lower)
-        object.__setattr__(self, "upper", upper)
-
-    @property
-    def size(self) -> np.ndarray:
-        """Edge lengths (3,), metres."""
-        return self.upper - self.lower
-
-    @property
-    def centre(self) -> np.ndarray:
-        """Centre (3,), metres."""
-        return 0.5 * (self.lower + self.upper)
-
-    def contains(self, points: np.ndarray) -> np.ndarray | bool:
-        """Whether points (3,) or (N, 3) lie in the closed box."""
-        array, single = _as_points(points, "points")
-        inside = np.all((array >= self.lower) & (array <= self.upper), axis=1)
-        return bool(inside[0]) if single else inside
-
-    def translated(self, offset: np.ndarray) -> "Box":
-        """The same box moved by ``offset`` (3,)."""
-        return Box(self.lower + offset, self.upper + offset)
-
-    def to_json(self) -> dict:
-        return {"lower": self.lower.tolist(), "upper": self.upper.tolist()}
-
-    def __eq__(self, other: object) -> bool:
-        return (
-            isinstance(other, Box)
-            and np.array_equal(self.lower, other.lower)
-            and np.array_equal(self.upper, other.upper)
-        )
-
-    def __hash__(self) -> int:
-        return hash((tuple(self.lower), tuple(self.upper)))
-
-
-def _centred_box(x0: float, x1: float, half_y: float, half_z: float, dy: float = 0.0, dz: float = 0.0) -> Box:
-    return Box([x0, dy - half_y, dz - half_z], [x1, dy + half_y, dz + half_z])
-
-
-def _square_frame(x0: float, x1: float, outer: float, inner: float) -> list[Box]:
-    """Four boxes forming a square frame (outer/inner half-widths) around the x axis."""
-    mid = 0.5 * (outer + inner)
-    half_t = 0.5 * (outer - inner)
-    return [
-        _centred_box(x0, x1, outer, half_t, dz=+mid),  # top bar
-        _centred_box(x0, x1, outer, half_t, dz=-mid),  # bottom bar
-        _centred_box(x0, x1, half_t, inner, dy=+mid),  # left bar (+y)
-        _centred_box(x0, x1, half_t, inner, dy=-mid),  # right bar (−y)
-    ]
-
-
-def socket_geometry(kind: str) -> tuple[list[Box], float]:
-    """Boxes of socket ``kind`` centred at the origin on the wall surface, and the x of its hole face.
-
-    Socket A: 0.085 m square face 0.01 m proud, with a raised ring around the holes (radius 0.0225 m,
-    approximated by a square frame 3 mm thick and 4 mm high). Socket B: 0.06 m square, 0.03 m proud,
-    with a funnel: a stepped square recess 0.01 m deep whose opening narrows from 0.044 m to 0.03 m
-    and guides the pins to the holes. Socket C: 0.08 m square flat raised face 0.05 m proud, nothing to
-    feel on it. The holes lie on the hole face (x returned), at the plug tips' (y, z) offsets.
-    """
-    if kind == "A":
-        boxes = [_centred_box(0.0, 0.010, 0.0425, 0.0425)]
-        boxes += _square_frame(0.010, 0.014, outer=0.0225, inner=0.0195)
-        return boxes, 0.010
-    if kind == "B":
-        boxes = [_centred_box(0.0, 0.020, 0.030, 0.030)]
-        boxes += _square_frame(0.020, 0.025, outer=0.030, inner=0.015)
-        boxes += _square_frame(0.025, 0.030, outer=0.030, inner=0.022)
-        return boxes, 0.020
-    if kind == "C":
-        return [_centred_box(0.0, 0.050, 0.040, 0.040)], 0.050
-    raise ValueError(f"socket must be one of {SOCKET_KINDS}, got {kind!r}")
+def socket_geometry(kind: str, resolution: float = RESOLUTION) -> tuple[list[Box], float]:
+    """Boxes standing for socket ``kind`` (socket frame: centred at the origin on the wall surface) at
+    ``resolution`` m, and the x of its hole face: :func:`pbdpomdp.sockets.socket_model` rasterised
+    (:func:`pbdpomdp.shapes.rasterise`)."""
+    model = socket_model(kind)
+    return rasterise(list(model.solids), resolution), model.hole_face_x
 
 
 @dataclass(frozen=True)
@@ -198,12 +100,14 @@ class World:
     wall: Box = field(default_factory=lambda: Box([-0.02, -0.4, -0.2], [0.0, 0.4, 0.2]))
     contact_distance: float = 0.001
     socket_boxes: tuple[Box, ...] = field(init=False, repr=False)
+    socket_solids: tuple[Solid, ...] = field(init=False, repr=False)
+    hole_carrier: Box = field(init=False, repr=False)
     socket_face_x: float = field(init=False, repr=False)
     holes: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        if self.socket not in SOCKET_KINDS:
-            raise ValueError(f"socket must be one of {SOCKET_KINDS}, got {self.socket!r}")
+        if self.socket not in SOCKET_VARIANTS:
+            raise ValueError(f"socket must be one of {SOCKET_VARIANTS}, got {self.socket!r}")
         position = np.array(self.socket_position, dtype=float)
         if position.shape != (3,) or not np.all(np.isfinite(position)):
             raise ValueError(f"socket_position must be a finite (3,) array, got {self.socket_position!r}")
@@ -211,8 +115,10 @@ class World:
             raise ValueError(f"socket_position x must be on the wall surface ({self.wall.upper[0]}), got {position[0]}")
         if not (np.isfinite(self.contact_distance) and self.contact_distance > 0):
             raise ValueError(f"contact_distance must be positive, got {self.contact_distance}")
-        boxes, face_x = socket_geometry(self.socket)
-        boxes = tuple(box.translated(position) for box in boxes)
+        model = socket_model(self.socket)
+        face_x = model.hole_face_x
+        solids = tuple(solid.translated(position) for solid in model.solids)
+        boxes = tuple(box.translated(position) for box in rasterise(list(model.solids), RESOLUTION))
         footprint_lo = np.min([b.lower for b in boxes], axis=0)
         footprint_hi = np.max([b.upper for b in boxes], axis=0)
         if np.any(footprint_lo[1:] < self.wall.lower[1:]) or np.any(footprint_hi[1:] > self.wall.upper[1:]):
@@ -222,6 +128,8 @@ class World:
         holes.setflags(write=False)
         object.__setattr__(self, "socket_position", position)
         object.__setattr__(self, "socket_boxes", boxes)
+        object.__setattr__(self, "socket_solids", solids)
+        object.__setattr__(self, "hole_carrier", self.wall if model.carrier < 0 else solids[model.carrier])
         object.__setattr__(self, "socket_face_x", float(position[0] + face_x))
         object.__setattr__(self, "holes", holes)
 
@@ -336,35 +244,13 @@ class World:
         array, single = _as_points(positions, "positions")
         band = self._check_band(band)
         codes = np.zeros(len(array), dtype=np.int64)
-        for start in range(0, len(array), _CHUNK):
-            tips = array[start:start + _CHUNK, None, :] + PLUG_TIPS[None]
-            x, y, z = tips[..., 0], tips[..., 1], tips[..., 2]
-            bits = np.zeros(tips.shape[:2], dtype=np.int64)
-            for box in self.solids:
-                (lx, ly, lz), (ux, uy, uz) = box.lower, box.upper
-                over_y = (y >= ly) & (y <= uy)
-                over_z = (z >= lz) & (z <= uz)
-                level_x = (x >= lx) & (x < ux)
-                gap = x - ux
-                bits |= np.where(over_y & over_z & (gap >= 0) & (gap <= band), ContactFeature.SURFACE, 0)
-                side = level_x & over_z
-                gap = ly - y
-                bits |= np.where(side & (gap >= 0) & (gap <= band), ContactFeature.EDGE_POS_Y, 0)
-                gap = y - uy
-                bits |= np.where(side & (gap >= 0) & (gap <= band), ContactFeature.EDGE_NEG_Y, 0)
-                side = level_x & over_y
-                gap = lz - z
-                bits |= np.where(side & (gap >= 0) & (gap <= band), ContactFeature.EDGE_POS_Z, 0)
-                gap = z - uz
-                bits |= np.where(side & (gap >= 0) & (gap <= band), ContactFeature.EDGE_NEG_Z, 0)
-            codes[start:start + _CHUNK] = np.bitwise_or.reduce(bits, axis=1)
+        codes = _wk.contact_codes_numpy(array, PLUG_TIPS, self.pieces("solids"), band)
         return int(codes[0]) if single else codes
 
     def _feature(self, positions: np.ndarray, which: str, band: float | None) -> np.ndarray | int:
         array, single = _as_points(positions, "positions")
         band = self._check_band(band)
-        lower, upper = self._corners(which)
-        codes = _wk.contact_codes(array, PLUG_TIPS, lower, upper, band)
+        codes = _wk.contact_codes(array, PLUG_TIPS, self.pieces(which), band)
         return int(codes[0]) if single else codes
 
     def _check_band(self, band: float | None) -> float:
@@ -372,6 +258,15 @@ class World:
         if not (np.isfinite(band) and band > 0):
             raise ValueError(f"band must be positive, got {band}")
         return band
+
+    def pieces(self, which: str) -> np.ndarray:
+        """The exact solids as rows (P, 8) (:func:`pbdpomdp.shapes.as_row`), wall first, for "solids"
+        or the "socket" alone, cached (the world is immutable)."""
+        cache = self.__dict__.setdefault("_piece_cache", {})
+        if which not in cache:
+            solids = ((self.wall,) + self.socket_solids) if which == "solids" else self.socket_solids
+            cache[which] = np.ascontiguousarray([as_row(s) for s in solids], dtype=float)
+        return cache[which]
 
     def _corners(self, which: str) -> tuple[np.ndarray, np.ndarray]:
         """Corner arrays (B, 3) of the "solids" or the "socket" boxes, cached (the world is immutable)."""

@@ -26,7 +26,7 @@ def test_pin_world_grows_the_socket_sideways_by_the_pin_radius():
 
 
 def test_the_face_is_not_felt_where_the_domed_pins_would_slide_into_the_holes():
-    world = World.default("B")
+    world = World.default("A")
     capture = pin_world(world, 0.002, hole_capture=True)
     plain = pin_world(world, 0.002)
     assert capture != plain and hash(capture) != hash(plain) and capture.to_json()["hole_capture"]

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from pbdpomdp.world import Box, ContactFeature as F, World, feature_from_wrench, feature_probabilities
+from pbdpomdp.world import PLUG_TIPS, Box, ContactFeature as F, World, feature_from_wrench, feature_probabilities
 
 
 @pytest.fixture(scope="module")
@@ -29,8 +29,9 @@ def test_socket_sides_are_felt_as_edges_toward_the_socket(world):
 
 
 def test_inside_socket_a_ring_the_ring_is_felt(world):
-    # On the socket face inside the ring, moved left until the +y tip touches the ring's inner wall.
-    code = world.contact_feature([0.0105, 0.0195 - 0.0100 - 0.0005, 0.0])
+    # On the socket face inside the round ring (inner radius 20.5 mm), moved left until the +y tip
+    # touches the ring's inner wall.
+    code = world.contact_feature([0.0105, 0.0205 - 0.0100 - 0.0005, 0.0])
     assert code & F.SURFACE and code & F.EDGE_POS_Y
 
 
@@ -52,7 +53,7 @@ def test_vectorised_queries_match_single(world):
 
 
 def test_sockets_differ_and_move(world):
-    for kind, face in (("A", 0.010), ("B", 0.020), ("C", 0.050)):
+    for kind, face in (("A", 0.010), ("B", 0.0), ("C", 0.050)):  # B's holes: in the wall, down its well
         w = World.default(kind)
         assert w.socket_face_x == pytest.approx(face)
         assert w.is_connected(np.array([face + 0.0005, 0.0, 0.0]))
@@ -103,3 +104,38 @@ def test_kernels_agree_with_numpy_twins():
             np.testing.assert_array_equal(world.contact_feature(points, band=band),
                                           world.contact_feature_numpy(points, band=band))
         np.testing.assert_array_equal(world.is_free(points), world.is_free_numpy(points))
+
+
+def test_kernel_and_twin_agree_on_the_solids_surfaces_and_corners():
+    """Tips exactly on faces, edges and corners of the exact solids (the on-surface branch)."""
+    rng = np.random.default_rng(3)
+    for kind in ("A", "B", "C"):
+        world = World.default(kind)
+        corners = np.concatenate([s.vertices() if hasattr(s, "vertices") else
+                                  np.array(np.meshgrid(*zip(s.lower, s.upper))).reshape(3, -1).T
+                                  for s in world.socket_solids])
+        on_edges = corners[rng.integers(0, len(corners), 3000)]
+        mixed = on_edges + rng.choice([0.0, 0.0003, -0.0003], size=on_edges.shape)
+        points = np.concatenate([on_edges, mixed]) - PLUG_TIPS[rng.integers(0, 3, 2 * len(on_edges))]
+        for band in (0.001, 0.005):
+            kernel = world.contact_feature(points, band=band)
+            np.testing.assert_array_equal(kernel, world.contact_feature_numpy(points, band=band))
+        assert len(np.unique(kernel)) >= 6  # faces, edges and corners of several kinds were hit
+
+
+@pytest.mark.parametrize("kind", ["A", "B"])
+def test_the_round_and_sloped_solids_are_felt_along_their_normals(kind):
+    """A tip just outside a slanted side feels both the y and the z bit when the side's normal has
+    components above 1/3 on both axes (socket B's well sides, socket A's ring at 45°)."""
+    world = World.default(kind)
+    if kind == "A":  # outside the ring at 45° up-left, level with it, 0.5 mm off its outer surface
+        direction = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4)])
+        tip = np.r_[0.011, (0.0225 * np.cos(np.pi / 64) + 0.0005) * direction]
+        expected = F.EDGE_NEG_Y | F.EDGE_NEG_Z  # the ring lies toward −y and −z of the tip
+    else:  # inside the well, 0.5 mm from its upper-right side (from (0.01, 0.008) to (0.02, -0.002))
+        normal = np.array([1.0, 1.0]) / np.sqrt(2)
+        tip = np.r_[0.005, np.array([0.015, 0.003]) - 0.0005 * normal]
+        expected = F.EDGE_POS_Y | F.EDGE_POS_Z
+    centre = tip - PLUG_TIPS[0]
+    code = world.contact_feature(centre)
+    assert code & expected == expected

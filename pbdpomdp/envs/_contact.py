@@ -1,9 +1,10 @@
 """numba kernels of the kinematic search world, each with a plain NumPy twin that a test compares with it.
 
 Conventions (house rule 4): pure functions over C-contiguous float64 arrays and scalars, no objects,
-no RNG (the caller passes pre-drawn standard normal variates). Solids are axis-aligned boxes given as
-``lower`` and ``upper`` (B, 3) arrays, the wall first and the socket's boxes from ``first_socket`` on
-(``World.solids`` order); the plug is its ``tips`` (3, 3) offsets from its centre
+no RNG (the caller passes pre-drawn standard normal variates). What stops the plug are axis-aligned
+boxes given as ``lower`` and ``upper`` (B, 3) arrays (``World.solids``: the wall, then the socket's
+solids rasterised); what it feels are the exact solids as ``pieces`` (P, 8) rows (``World._pieces``),
+the wall first and the socket's from ``first_socket`` on in both; the plug is its ``tips`` (3, 3) offsets from its centre
 (:data:`pbdpomdp.world.PLUG_TIPS`).
 
 Contact resolution (the authors' simulator, §4.6): a commanded displacement is applied axis by axis
@@ -144,15 +145,15 @@ def resolve_move_numpy(position, displacement, lower, upper, tips, work_lower, w
 
 # ---------------------------------------------------------------------------------------------
 @njit(cache=True)
-def contact_codes(position, lower, upper, tips, band, first_socket):
-    """(code over all boxes, code over boxes[first_socket:]) a plug centred at ``position`` (3,) feels.
+def contact_codes(position, pieces, tips, band, first_socket):
+    """(code over all solids, code over pieces[first_socket:]) a plug centred at ``position`` (3,) feels.
 
     The world's own kernel (:func:`pbdpomdp._world_kernels.contact_codes`, the rules of
-    :meth:`World.contact_feature`) on the two sets of boxes.
+    :meth:`World.contact_feature`) on the exact solids ``pieces`` (P, 8), wall first.
     """
     point = position.reshape(1, 3)
-    every = _wk.contact_codes(point, tips, lower, upper, band)[0]
-    socket = _wk.contact_codes(point, tips, lower[first_socket:], upper[first_socket:], band)[0]
+    every = _wk.contact_codes(point, tips, pieces, band)[0]
+    socket = _wk.contact_codes(point, tips, pieces[first_socket:], band)[0]
     return every, socket
 
 
@@ -243,7 +244,7 @@ def _lateral_target(command, touch_pos, touch_neg, gain, f_max):
 
 
 @njit(cache=True)
-def advance(state, command, lower, upper, tips, work, holes, params, noise, out):
+def advance(state, command, lower, upper, pieces, tips, work, holes, params, noise, out):
     """One step of the search world.
 
     Parameters
@@ -253,7 +254,9 @@ def advance(state, command, lower, upper, tips, work, holes, params, noise, out)
     command : (3,) array
         Commanded linear velocity, m/s (its norm is clipped to ``max_speed``).
     lower, upper : (B, 3) arrays
-        Solid boxes, wall first.
+        Solid boxes, wall first: the solids rasterised (what stops the plug).
+    pieces : (P, 8) array
+        The exact solids, wall first (what the plug feels; ``World.pieces("solids")``).
     tips : (3, 3) array
         Tip offsets from the plug centre, m.
     work : (2, 3) array
@@ -289,7 +292,7 @@ def advance(state, command, lower, upper, tips, work, holes, params, noise, out)
     blocked = np.empty(3)
     resolve_move(old, displacement, lower, upper, tips, work[0], work[1], params[10], new, blocked)
     first_socket = int(params[22])
-    code, socket = contact_codes(new, lower, upper, tips, params[9], first_socket)
+    code, socket = contact_codes(new, pieces, tips, params[9], first_socket)
     alpha = 1.0 - math.exp(-dt / params[2])
     gain, f_max = params[3], params[4]
     pressing = (code & SURFACE) != 0 and v[0] <= 0.0  # moving away (v_x > 0) releases the contact
@@ -324,7 +327,7 @@ def advance(state, command, lower, upper, tips, work, holes, params, noise, out)
     return feature, code, socket, int(is_connected)
 
 
-def advance_numpy(state, command, lower, upper, tips, work, holes, params, noise, out):
+def advance_numpy(state, command, lower, upper, pieces, tips, work, holes, params, noise, out):
     """NumPy twin of :func:`advance`, built on the NumPy twins of the pieces (the contact codes are the
     world's kernel, which the world's own tests compare with its NumPy twin)."""
     command = np.asarray(command, dtype=float)
@@ -337,7 +340,7 @@ def advance_numpy(state, command, lower, upper, tips, work, holes, params, noise
     old = state[0:3].copy()
     new, blocked = np.empty(3), np.empty(3)
     resolve_move_numpy(old, v * dt, lower, upper, tips, work[0], work[1], p["margin"], new, blocked)
-    code, socket = contact_codes(np.ascontiguousarray(new), lower, upper, tips, p["band"], int(p["first_socket"]))
+    code, socket = contact_codes(np.ascontiguousarray(new), pieces, tips, p["band"], int(p["first_socket"]))
     alpha = 1.0 - np.exp(-dt / p["tau"])
     bit = {name: bool(code & value) for name, value in
            (("s", SURFACE), ("py", POS_Y), ("ny", NEG_Y), ("pz", POS_Z), ("nz", NEG_Z))}

@@ -245,6 +245,7 @@ class SearchEnv(dm_env.Environment):
         solids = self.world.solids
         self._lower = np.ascontiguousarray([b.lower for b in solids])
         self._upper = np.ascontiguousarray([b.upper for b in solids])
+        self._pieces = self.world.pieces("solids")
         self._tips = np.ascontiguousarray(PLUG_TIPS, dtype=float)
         self._work = np.ascontiguousarray(config.workspace, dtype=float)
         self._holes = np.ascontiguousarray(self.world.holes, dtype=float)
@@ -301,8 +302,7 @@ class SearchEnv(dm_env.Environment):
         out[3:6] = cfg.torque_noise * noise[3:6]
         out[6:9] = cfg.velocity_noise * noise[12:15]
         out[9:12] = cfg.angular_noise * noise[15:18]
-        code, socket = C.contact_codes(self._state[0:3], self._lower, self._upper, self._tips,
-                                       self.world.contact_distance, 1)
+        code, socket = C.contact_codes(self._state[0:3], self._pieces, self._tips, self.world.contact_distance, 1)
         connected = C.connected(self._state[0:3], self._holes, self._tips, self._params[19], HOLE_RADIUS,
                                 self.world.contact_distance)
         observation = self._observation(C.wrench_feature(out[0:6]), socket != 0, bool(connected))
@@ -328,8 +328,8 @@ class SearchEnv(dm_env.Environment):
             command[:] = array[:3]
         else:
             raise ValueError(f"action must have shape (3,) or (6,), got {array.shape}")
-        feature, _, socket, connected = C.advance(self._state, command, self._lower, self._upper, self._tips,
-                                                  self._work, self._holes, self._params, self._next_noise(),
+        feature, _, socket, connected = C.advance(self._state, command, self._lower, self._upper, self._pieces,
+                                                  self._tips, self._work, self._holes, self._params, self._next_noise(),
                                                   self._out)
         if feature < 0:
             raise ValueError(f"action must be finite, got {array.tolist()}")
@@ -362,13 +362,13 @@ class SearchEnv(dm_env.Environment):
         return specs.BoundedArray((3,), np.float64, -limit, limit, "velocity")
 
     def kernel(self) -> tuple | None:
-        """The arguments (state, lower, upper, tips, work, holes, params, noise, out) of the world's step
+        """The arguments (state, lower, upper, pieces, tips, work, holes, params, noise, out) of the world's step
         kernel :func:`pbdpomdp.envs._contact.advance` during an episode, for compiled rollout loops; None
         before a reset or for a subclass that redefines :meth:`step` (docs/architecture.md, "The kernel
         rule")."""
         if self._needs_reset or overrides(self, SearchEnv, "step", "_next_noise"):
             return None
-        return (self._state, self._lower, self._upper, self._tips, self._work, self._holes, self._params,
+        return (self._state, self._lower, self._upper, self._pieces, self._tips, self._work, self._holes, self._params,
                 self._noise, self._out)
 
     # -- inspection ---------------------------------------------------------------------------

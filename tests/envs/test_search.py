@@ -47,7 +47,7 @@ def test_contact_codes_agree_with_world(world):
     expected_socket = world.socket_contact(points)
     band = world.contact_distance
     for p, e, s in zip(points, expected, expected_socket):
-        every, socket = C.contact_codes(p, lower, upper, TIPS, band, 1)
+        every, socket = C.contact_codes(p, world.pieces("solids"), TIPS, band, 1)
         assert every == e
         assert (socket != 0) == s
     # both edge and surface codes occur in the sample
@@ -132,6 +132,7 @@ def test_resolve_move_is_the_projection_onto_the_surface(world):
 def test_advance_matches_twin_over_a_random_walk():
     world = World.default("B")
     lower, upper = boxes(world)
+    pieces = world.pieces("solids")
     env = SearchEnv(SearchConfig(socket="B"))
     params = env._params
     rng = np.random.default_rng(5)
@@ -144,8 +145,8 @@ def test_advance_matches_twin_over_a_random_walk():
     for _ in range(1500):
         command = rng.normal([-0.02, 0, 0], 0.06)
         noise = rng.standard_normal(C.N_NOISE)
-        ra = C.advance(state_a, command, lower, upper, TIPS, WORK, holes, params, noise, out_a)
-        rb = C.advance_numpy(state_b, command, lower, upper, TIPS, WORK, holes, params, noise, out_b)
+        ra = C.advance(state_a, command, lower, upper, pieces, TIPS, WORK, holes, params, noise, out_a)
+        rb = C.advance_numpy(state_b, command, lower, upper, pieces, TIPS, WORK, holes, params, noise, out_b)
         assert ra == rb
         np.testing.assert_allclose(state_a, state_b, atol=1e-8)
         np.testing.assert_allclose(out_a, out_b, atol=1e-6)
@@ -153,7 +154,7 @@ def test_advance_matches_twin_over_a_random_walk():
         assert world.is_free(state_a[0:3])
         codes.add(ra[0])
     assert len(codes) >= 3
-    assert C.advance(state_a, np.array([np.nan, 0, 0]), lower, upper, TIPS, WORK, holes, params,
+    assert C.advance(state_a, np.array([np.nan, 0, 0]), lower, upper, pieces, TIPS, WORK, holes, params,
                      np.zeros(C.N_NOISE), out_a)[0] == -1
 
 

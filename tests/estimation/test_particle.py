@@ -170,7 +170,11 @@ def test_unexplained_measurements_are_recovered_and_counted(caplog):
     belief = f.belief()
     assert np.all(np.isfinite(belief.as_vector()))
     assert belief.map_position[0] < 0.05  # restarted on the wall's face
-    # A code nothing on this grid produces (surface and all four edges at once) is ignored, not NaN.
+    # A code nothing on this grid produces (surface and all four edges at once: no cell of socket C's
+    # flat world has it) is ignored, not NaN.
+    f = ParticleFilter(World.default("C"), 2000, grid=COARSE)
+    f.reset(START, np.random.default_rng(5))
+    f.update(1)
     before = f.belief().as_vector()
     with caplog.at_level(logging.WARNING):
         f.update(31)

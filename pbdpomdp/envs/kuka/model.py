@@ -1,11 +1,10 @@
 """MJCF of the KUKA LWR4 with a wrist F/T sensor and plug, facing a wall with socket A, B or C.
 
-The model is generated from Python so that the wall and the socket come from
-:class:`pbdpomdp.world.World` (the boxes of the kinematic search world), refined where the physics
-needs more than boxes: the socket's hole face is cut into boxes around three square holes (half-width
-``HOLE_RADIUS``) so that the pins can physically enter, socket A's raised ring is World's square frame
-(four boxes, as the filter's world model has it; ``ModelConfig.ring="round"`` builds a round ring of
-capsules instead), socket B's funnel has chamfered (tilted) walls. The MJCF world frame *is* the wall
+The model is generated from Python from the solids of :class:`pbdpomdp.world.World`, i.e. the one
+description of each socket in :mod:`pbdpomdp.sockets` (the authors' dimensions): boxes as box geoms,
+convex prisms (socket A's round ring, socket B's hexagonal well and disk) as convex meshes, and the
+box that carries the holes (socket A's and C's body, for socket B the wall) cut around three square
+holes of half-width ``HOLE_RADIUS`` so that the pins can physically enter. The MJCF world frame *is* the wall
 frame of docs/architecture.md ("Frames, units, encodings"): origin on the wall's front surface at the
 wall centre, +x out of the wall, +y left, +z up; gravity along −z.
 
@@ -39,7 +38,7 @@ from typing import Literal
 import mujoco
 import numpy as np
 
-from pbdpomdp.world import HOLE_RADIUS, PLUG_TIPS, World
+from pbdpomdp.world import HOLE_RADIUS, PLUG_TIPS, Box, World
 
 __all__ = [
     "DH_D",
@@ -51,6 +50,7 @@ __all__ = [
     "build_mjcf",
     "load_model",
     "hole_face_boxes",
+    "static_xml",
 ]
 
 #: Standard DH offsets d_i (m) and twists α_i (rad) of the LWR4 (§4.5.1).
@@ -69,10 +69,11 @@ _BASE_HEIGHT = 0.11  # m, fixed base below joint A1's link
 
 # Tool stack along the plug's +x axis from the pin tips (m).
 _SENSOR_HALF = 0.011  # ATI Nano25: 21.6 mm tall; the sensing plane sits at its middle
-_HOLDER_LENGTH = 0.060
-_HOUSING_LENGTH = 0.020
-_HOUSING_HALF_Y = 0.014
-_HOUSING_HALF_Z = 0.011
+_HOLDER_LENGTH = 0.180  # the authors' holder: a cylinder 0.18 m long, radius 0.015 m
+_HOLDER_RADIUS = 0.015
+_HOUSING_LENGTH = 0.035  # the plug's body, 3.5 cm along the pins, 4.0 cm wide (y), 2.0 cm high (z)
+_HOUSING_HALF_Y = 0.020
+_HOUSING_HALF_Z = 0.010
 
 # Contact classes: the plug collides with the wall/socket; the arm's links collide with the wall only.
 _STATIC = 'contype="1" conaffinity="3"'
@@ -121,14 +122,10 @@ class ModelConfig:
         the same; a rounded end pressed onto a hole it is partly over rests on the hole's rim and the
         rim's slope pushes it toward the hole's axis (a flat end drops only when its whole face is
         over the hole, within the 0.5 mm clearance of the axis).
-    ring : {"square", "round"}
-        Socket A's raised ring: World's square frame (default; the geometry the filters' measurement
-        model knows), or a round ring of radius 21 mm (24 capsules of 2 mm radius, x from the face to
-        4 mm proud), whose diagonal contacts the box world cannot explain.
     """
 
     pin_radius: float = 0.0020
-    pin_length: float = 0.018
+    pin_length: float = 0.017
     hole_depth: float = 0.010
     friction: float = 0.2
     base_offset: tuple[float, float, float] = (0.80, 0.0, -0.50)
@@ -137,12 +134,9 @@ class ModelConfig:
     contact_solref: tuple[float, float] = (0.02, 1.0)
     contact_solimp: tuple[float, float, float] | None = None
     hand_mass: float = 1.0
-    ring: str = "square"
     pin_tip: str = "flat"
 
     def __post_init__(self) -> None:
-        if self.ring not in ("square", "round"):
-            raise ValueError(f"ModelConfig.ring must be 'square' or 'round', got {self.ring!r}")
         if self.pin_tip not in ("flat", "round"):
             raise ValueError(f"ModelConfig.pin_tip must be 'flat' or 'round', got {self.pin_tip!r}")
         for name in ("pin_radius", "pin_length", "hole_depth", "friction", "timestep", "hand_mass"):
@@ -274,85 +268,41 @@ def hole_face_boxes(world: World, hole_depth: float) -> tuple[list[tuple[np.ndar
     return boxes, np.full(3, slab_x0)
 
 
-def _hole_body(world: World):
-    for box in world.socket_boxes:
-        if math.isclose(box.upper[0], world.socket_face_x) and np.all(
-                (world.holes[:, 1:] > box.lower[1:]) & (world.holes[:, 1:] < box.upper[1:])):
-            return box
-    raise ValueError(f"world: no socket box carries the hole face at x = {world.socket_face_x}")
+def _hole_body(world: World) -> Box:
+    """The box the holes are drilled into (socket A's and C's body; socket B's is the wall)."""
+    body = world.hole_carrier
+    if not (math.isclose(body.upper[0], world.socket_face_x) and np.all(
+            (world.holes[:, 1:] > body.lower[1:]) & (world.holes[:, 1:] < body.upper[1:]))):
+        raise ValueError(f"world: the hole carrier does not hold the hole face at x = {world.socket_face_x}")
+    return body
 
 
-def _funnel_layout(world: World, body, others) -> bool:
-    """Whether World's socket B is the stepped recess the chamfered funnel replaces (else: plain boxes)."""
-    lower = [b for b in others if b.upper[0] <= body.upper[0] + 0.0051]
-    upper = [b for b in others if b not in lower]
-    return len(lower) == 4 and len(upper) == 4
-
-
-def _socket_xml(world: World, config: ModelConfig) -> str:
-    white, grey = "0.92 0.92 0.88 1", "0.75 0.75 0.72 1"
-    lines = []
-    body = _hole_body(world)
-    face_boxes, _ = hole_face_boxes(world, config.hole_depth)
+def static_xml(world: World, config: ModelConfig, cut_holes: bool = True) -> tuple[str, str]:
+    """(mesh assets, geoms) of the wall and the socket, written from ``world``'s solids as they are:
+    boxes as boxes, prisms as convex meshes, the hole carrier cut around the holes (solid when not
+    ``cut_holes``: the kinematic world has no holes, its plug connects on the face)."""
+    white, grey, wood = "0.92 0.92 0.88 1", "0.75 0.75 0.72 1", "0.72 0.55 0.36 1"
+    carrier = _hole_body(world)
+    wall_cut = carrier is world.wall and cut_holes
+    lines, assets = [], []
+    if not wall_cut:
+        lines.append(_box("wall", world.wall.lower, world.wall.upper, _STATIC, wood))
+    face_boxes, _ = hole_face_boxes(world, config.hole_depth) if cut_holes else ([], None)
+    if not cut_holes and carrier is not world.wall:
+        face_boxes = [(carrier.lower, carrier.upper)]
     for i, (lo, hi) in enumerate(face_boxes):
-        lines.append(_box(f"socket_face{i}", lo, hi, _STATIC, white, 'class="socket"'))
-    centre = world.socket_position
-    others = [b for b in world.socket_boxes if b is not body]
-    if world.socket == "A" and config.ring == "round":
-        # Raised ring of radius ~0.021 m (World approximates it by a square frame 0.0195..0.0225 m
-        # from 0.010 to 0.014 m): 24 capsules of radius 2 mm in the plane x = face + 2 mm.
-        ring_radius = 0.021
-        tube = 0.002
-        x = world.socket_face_x + tube
-        count = 24
-        for k in range(count):
-            a0, a1 = 2 * math.pi * k / count, 2 * math.pi * (k + 1) / count
-            p0 = centre + [x - centre[0], ring_radius * math.cos(a0), ring_radius * math.sin(a0)]
-            p1 = centre + [x - centre[0], ring_radius * math.cos(a1), ring_radius * math.sin(a1)]
-            lines.append(f'<geom name="socket_ring{k}" type="capsule" fromto="{_f(p0)} {_f(p1)}" '
-                         f'size="{tube}" {_STATIC} class="socket" rgba="{grey}"/>')
-    elif world.socket == "B" and _funnel_layout(world, body, others):
-        # Funnel: World's stepped recess (inner half-width 0.022 m at the mouth, 0.015 m deep down)
-        # with its upper step replaced by four chamfered plates from 0.022 m (front face) to 0.015 m.
-        lower_frame = [b for b in others if b.upper[0] <= body.upper[0] + 0.0051]
-        upper_frame = [b for b in others if b not in lower_frame]
-        for i, b in enumerate(lower_frame):
-            lines.append(_box(f"socket_wall{i}", b.lower, b.upper, _STATIC, white, 'class="socket"'))
-        x_mouth = max(b.upper[0] for b in upper_frame)
-        x_step = min(b.lower[0] for b in upper_frame)
-        outer = max(b.upper[1] for b in upper_frame) - centre[1]
-        w_mouth, w_step = 0.022, 0.015
-        # outer block of the upper step, minus the chamfer region: four bars outside w_mouth
-        for i, b in enumerate(upper_frame):
-            lines.append(_box(f"socket_rim{i}", b.lower, b.upper, _STATIC, white, 'class="socket"'))
-        depth = x_mouth - x_step
-        slope = math.atan2(w_mouth - w_step, depth)  # tilt of the chamfer from the x axis
-        length = math.hypot(w_mouth - w_step, depth)
-        thick = 0.0015
-        for k, (axis, sign) in enumerate([(2, 1), (2, -1), (1, 1), (1, -1)]):
-            # plate centre on the chamfer plane, pushed half a thickness into the solid
-            mid_w = 0.5 * (w_mouth + w_step)
-            normal_out = np.zeros(3)  # direction into the solid (away from the funnel axis)
-            normal_out[0] = -math.sin(slope)
-            normal_out[axis] = sign * math.cos(slope)
-            pos = np.array([0.5 * (x_mouth + x_step), 0.0, 0.0])
-            pos[axis] = sign * mid_w
-            pos = pos + normal_out * thick + centre * [0, 1, 1]
-            # plate frame: local x along the slope, local z along the normal
-            along = np.zeros(3)
-            along[0] = math.cos(slope)
-            along[axis] = sign * math.sin(slope)
-            side = np.cross(normal_out, along)
-            mat = np.column_stack([along, side, normal_out])
-            quat = np.zeros(4)
-            mujoco.mju_mat2Quat(quat, mat.ravel())
-            lines.append(
-                f'<geom name="socket_chamfer{k}" type="box" pos="{_f(pos)}" quat="{_f(quat)}" '
-                f'size="{_f([0.5 * length, outer, thick])}" {_STATIC} class="socket" rgba="{grey}"/>')
-    else:
-        for i, b in enumerate(others):
-            lines.append(_box(f"socket_part{i}", b.lower, b.upper, _STATIC, white, 'class="socket"'))
-    return "\n      ".join(lines)
+        name = f"wall_part{i}" if wall_cut else f"socket_face{i}"
+        lines.append(_box(name, lo, hi, _STATIC, wood if wall_cut else white, "" if wall_cut else 'class="socket"'))
+    for i, solid in enumerate(world.socket_solids):
+        if solid is carrier:
+            continue
+        if isinstance(solid, Box):
+            lines.append(_box(f"socket_part{i}", solid.lower, solid.upper, _STATIC, white, 'class="socket"'))
+            continue
+        assets.append(f'<mesh name="socket_mesh{i}" vertex="{_f(solid.vertices().ravel())}"/>')
+        lines.append(f'<geom name="socket_part{i}" type="mesh" mesh="socket_mesh{i}" {_STATIC} '
+                     f'class="socket" rgba="{grey}"/>')
+    return "\n    ".join(assets), "\n      ".join(lines)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -384,7 +334,7 @@ def _tool_xml(config: ModelConfig) -> str:
               size="{_f([0.5 * _HOUSING_LENGTH, _HOUSING_HALF_Y, _HOUSING_HALF_Z])}" {_PLUG} class="plug"
               rgba="0.15 0.15 0.15 1" mass="0.05"/>
         <geom name="holder" type="cylinder" pos="{_f([housing_x + 0.5 * _HOLDER_LENGTH, 0, 0])}" zaxis="1 0 0"
-              size="0.02 {0.5 * _HOLDER_LENGTH}" {_PLUG} class="plug" rgba="0.2 0.35 0.8 1" mass="0.15"/>
+              size="{_HOLDER_RADIUS} {0.5 * _HOLDER_LENGTH}" {_PLUG} class="plug" rgba="0.2 0.35 0.8 1" mass="0.15"/>
         <geom name="sensor_tool_half" type="cylinder" pos="{_f([holder_x + 0.5 * _SENSOR_HALF, 0, 0])}"
               zaxis="1 0 0" size="0.0125 {0.5 * _SENSOR_HALF}" {_VISUAL} rgba="0.7 0.7 0.7 1" mass="0.03"/>
         <site name="ft_sensor" pos="{_f([sensor_x, 0, 0])}" size="0.004" rgba="0 1 0 1" group="2"/>"""
@@ -504,8 +454,7 @@ def build_mjcf(world: World | str = "A", mode: Literal["arm", "handheld"] = "arm
         sensors_joint = ""
     solref = _f(config.contact_solref)
     sc = np.asarray(world.socket_position, float)
-    wall_centre = 0.5 * (wall.lower + wall.upper)
-    wall_half = 0.5 * (wall.upper - wall.lower)
+    assets, static = static_xml(world, config)
     return f"""<mujoco model="pbdpomdp_kuka_{mode}_{world.socket}">
   <compiler angle="degree" autolimits="true" inertiafromgeom="auto"/>
   <option timestep="{config.timestep}" integrator="implicitfast" cone="elliptic" gravity="0 0 -9.81"/>
@@ -523,6 +472,7 @@ def build_mjcf(world: World | str = "A", mode: Literal["arm", "handheld"] = "arm
     <texture name="grid" type="2d" builtin="checker" rgb1="0.3 0.32 0.35" rgb2="0.25 0.27 0.3"
              width="256" height="256"/>
     <material name="floor" texture="grid" texrepeat="8 8"/>
+    {assets}
   </asset>
   <worldbody>
     <light name="key" pos="1.2 0.6 1.0" dir="-1 -0.5 -0.8" diffuse="0.8 0.8 0.8"/>
@@ -531,9 +481,7 @@ def build_mjcf(world: World | str = "A", mode: Literal["arm", "handheld"] = "arm
     {_camera("front", sc + [0.45, -0.25, -0.25], sc + [0.0, 0.0, 0.0])}
     {_camera("close", sc + [0.13, -0.17, -0.07], sc + [0.015, -0.02, 0.0])}
     <geom name="floor" type="plane" pos="0.5 0 {floor_z:.4f}" size="1.5 1.5 0.05" material="floor" {_VISUAL}/>
-    <geom name="wall" type="box" pos="{_f(wall_centre)}" size="{_f(wall_half)}" {_STATIC}
-          rgba="0.72 0.55 0.36 1"/>
-      {_socket_xml(world, config)}
+      {static}
     {robot}
   </worldbody>
   <actuator>

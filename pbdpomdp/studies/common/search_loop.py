@@ -61,13 +61,13 @@ def steps(agent, world, ist, fs, path, recording):
     ``agent`` = (filt, q, socket, kind, pparams, pstate, perturbation, normals (N, 3), gmm, cparams,
     cstate, b, belief, current, direction, command, detail), the arguments of the agent's step kernel
     (``normals``: the policy's pre-drawn standard normals, row ``ist[I_NORMAL]``); ``world`` = (state,
-    lower, upper, tips, work, holes, params, noise (R, 18), out) of :func:`pbdpomdp.envs._contact.advance`
+    lower, upper, pieces, tips, work, holes, params, noise (R, 18), out) of :func:`pbdpomdp.envs._contact.advance`
     (noise row ``ist[I_ROW]``); ``path`` (P, 3) m every ``ist[I_PATH_STRIDE]``-th position;
     ``recording`` (S, N_REC) the observations (when ``ist[I_RECORD]``).
     """
     (filt, q, socket, kind, pparams, pstate, perturbation, normals, gmm, cparams, cstate, b, belief, current,
      direction, command, detail) = agent
-    state, lower, upper, tips, work, holes, params, noise, out = world
+    state, lower, upper, pieces, tips, work, holes, params, noise, out = world
     while True:
         phase = ist[I_PHASE]
         if phase == AS.PHASE_START:
@@ -90,8 +90,8 @@ def steps(agent, world, ist, fs, path, recording):
         ist[I_PHASE] = AS.PHASE_START
         if ist[I_DRAWS]:
             ist[I_NORMAL] += 1
-        feature, _, socket_hit, connected = C.advance(state, command, lower, upper, tips, work, holes, params,
-                                                      noise[ist[I_ROW]], out)
+        feature, _, socket_hit, connected = C.advance(state, command, lower, upper, pieces, tips, work, holes,
+                                                      params, noise[ist[I_ROW]], out)
         if feature < 0:
             return BAD_ACTION
         ist[I_ROW] += 1

@@ -80,8 +80,8 @@ def test_bad_construction_arguments(tmp_path):
     env = make_env("kuka-socket", start=[-0.01, 0.0, 0.0])  # inside the wall
     with pytest.raises(ValueError, match="start"):
         env.reset()
-    env = make_env("kuka-socket", socket="C", start=[0.01, -0.058, 0.0])  # the holder inside socket C
-    with pytest.raises(ValueError, match="holder"):
+    env = make_env("kuka-socket", socket="C", start=[0.01, -0.058, 0.0])  # the plug's body inside socket C
+    with pytest.raises(ValueError, match="housing"):
         env.reset()
 
 

@@ -7,7 +7,7 @@ import pytest
 
 from pbdpomdp.envs.kuka.model import (DH_ALPHA, DH_D, JOINT_LIMITS, TORQUE_LIMITS, ModelConfig, build_mjcf,
                                       hole_face_boxes, load_model)
-from pbdpomdp.world import HOLE_RADIUS, World
+from pbdpomdp.world import HOLE_RADIUS, Box, World
 
 
 def _dh_forward(q):
@@ -86,20 +86,34 @@ def test_bad_inputs_raise_value_errors():
         ModelConfig(pin_radius=0.003)
 
 
-def test_socket_a_ring_is_the_box_worlds_square_frame_unless_round_is_asked():
-    world = World.default("A")
-    square = load_model(build_mjcf(world))
-    names = [square.geom(g).name for g in range(square.ngeom)]
-    assert not any(n.startswith("socket_ring") for n in names)
-    frame = [b for b in world.socket_boxes if b.lower[0] >= world.socket_face_x - 1e-12]  # the raised bars
-    assert len(frame) == 4
-    parts = [g for g in range(square.ngeom) if square.geom(g).name.startswith("socket_part")]
-    half = sorted(tuple(np.round(square.geom_size[g], 6)) for g in parts)
-    assert half == sorted(tuple(np.round(b.size / 2, 6)) for b in frame)
-    round_model = load_model(build_mjcf(world, config=ModelConfig(ring="round")))
-    assert sum(round_model.geom(g).name.startswith("socket_ring") for g in range(round_model.ngeom)) == 24
-    with pytest.raises(ValueError, match="ring"):
-        ModelConfig(ring="oval")
+@pytest.mark.parametrize("socket", ["A", "B", "C"])
+def test_the_scene_is_written_from_the_worlds_solids(socket):
+    """Every solid of the world's socket is in the MJCF as it is: a box geom of its size, or a convex
+    mesh with its corners; the carrier of the holes is cut around them instead."""
+    world = World.default(socket)
+    model = load_model(build_mjcf(world))
+    for i, solid in enumerate(world.socket_solids):
+        if solid is world.hole_carrier:
+            continue
+        g = model.geom(f"socket_part{i}").id
+        if isinstance(solid, Box):
+            np.testing.assert_allclose(model.geom_size[g], solid.size / 2, atol=1e-6)
+            np.testing.assert_allclose(model.geom_pos[g], solid.centre, atol=1e-6)
+        else:
+            mesh = model.geom_dataid[g]
+            start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+            # MuJoCo stores mesh vertices about the mesh's centre of mass; compare in world coordinates
+            verts = model.mesh_vert[start:start + count].astype(float)
+            rot = np.empty(9)
+            mujoco.mju_quat2Mat(rot, model.geom_quat[g])
+            world_verts = verts @ rot.reshape(3, 3).T + model.geom_pos[g]
+            expected = solid.vertices()
+            assert count == len(expected)
+            distances = np.linalg.norm(world_verts[:, None] - expected[None], axis=2).min(axis=1)
+            assert distances.max() < 2e-6
+    if socket == "B":  # the holes are in the wall at the well's floor: the wall is cut around them
+        names = [model.geom(g).name for g in range(model.ngeom)]
+        assert "wall" not in names and sum(n.startswith("wall_part") for n in names) >= 4
 
 
 def test_rounded_pins_are_capsules_whose_domes_end_at_the_tips():
