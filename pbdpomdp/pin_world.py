@@ -111,4 +111,5 @@ def pin_world(world: World, pin_radius: float, hole_capture: bool = False) -> Wo
     if pin_radius == 0 and not hole_capture:
         return world
     return PinWorld(socket=world.socket, socket_position=world.socket_position, wall=world.wall,
-                    contact_distance=world.contact_distance, pin_radius=pin_radius, hole_capture=hole_capture)
+                    contact_distance=world.contact_distance, edge_contact=world.edge_contact,
+                    pin_radius=pin_radius, hole_capture=hole_capture)

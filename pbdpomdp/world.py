@@ -1,4 +1,4 @@
-"""Geometry of the haptic search task: wall, sockets A/B/C as boxes, the plug's tips, contact features.
+"""Geometry of the haptic search task: the wall, sockets A/B/C, the plug's tips, contact features.
 
 Frames and units (docs/architecture.md, "Frames, units, encodings"): SI units; positions are in the
 *wall frame*, whose origin is on the wall's front surface at the wall centre, +x out of the wall toward
@@ -6,14 +6,20 @@ the teacher, +y to the left as seen by the teacher, +z up. The socket sits at ``
 on the wall; with the default socket at the wall centre the wall frame is the thesis's socket frame
 (§4.3, Fig. 4.2).
 
-World model (Fig. 4.4, right): the plug is represented by its three pin tips and the wall and socket
-by axis-aligned boxes. The contact feature ỹ = h(φ) is a binary vector of five bits (§4.3): surface
-contact (pressing along −x) and edge contact felt toward +y, −y, +z, −z. Two queries produce it:
+World model (Fig. 4.4, right): the plug is represented by its three pin tips; the wall is a box and
+the socket the solids of :mod:`pbdpomdp.sockets` (boxes and trapezoidal prisms, the authors'
+dimensions), which the MuJoCo scene is written from too. The contact feature ỹ = h(φ) is a binary
+vector of five bits (§4.3): surface contact (pressing along −x) and edge contact felt toward +y, −y,
++z, −z. Two queries produce it:
 
 * :meth:`World.contact_feature` — geometric: what the plug would feel with its centre at a position.
-  A tip touches the front (+x) face of a box when it lies over the face and at most ``band`` in front
-  of it; it feels an edge toward +y when a box's −y side face is at most ``band`` to its +y side and
-  the tip is level with the box (below its front face), and likewise for −y, +z, −z.
+  A tip over a face of a solid, at most ``band`` outside it, feels the face: the front face sets
+  SURFACE, a side face the bits of its outward normal n (EDGE_POS_Y — an obstacle on the tip's +y
+  side — for n_y < −1/3, and so on: h(φ)'s rule under the task's 3 N contact force; on a box, the
+  face's bit). With ``edge_contact`` also the physical contact off convex edges, which makes the
+  feature MuJoCo's collision of the same solids (:mod:`pbdpomdp.envs.kuka.probe`). What
+  stops a moving plug and which positions are free (:meth:`World.is_free`, :attr:`World.solids`)
+  is the same solids rasterised into boxes at :data:`pbdpomdp.sockets.RESOLUTION` (0.5 mm).
 * :func:`feature_from_wrench` — from a 6-axis reading φ = [F, τ] (the force the environment exerts on
   the plug): contact when ‖F‖ ≥ 1 N; each direction bit when the clipped force component passes the
   sigmoid s(f) = 1 / (1 + exp(−a (f − c))) with a = 8, c = 1 N, forces clipped to ±6 N. An obstacle
@@ -93,12 +99,19 @@ class World:
     contact_distance : float
         How close (m) a tip must be to a surface for :meth:`contact_feature` to report contact when no
         ``band`` is given: the physical tolerance of "touching" (default 1 mm).
+    edge_contact : bool
+        Also feel what a pressed plug feels off convex edges, within ``contact_distance``: the bits of
+        the direction from the nearest point (the "physical" rule, which equals MuJoCo's collision of
+        the same solids). Off by default: a tip then feels faces only (the box rule of the thesis's
+        world model, Fig. 4.4), because a 1 cm filter cell cannot explain the 1 mm grazing contacts the
+        physical rule adds where a plug slides past an edge (docs/results.md, 2026-12-24).
     """
 
     socket: Literal["A", "B", "C"] = "A"
     socket_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
     wall: Box = field(default_factory=lambda: Box([-0.02, -0.4, -0.2], [0.0, 0.4, 0.2]))
     contact_distance: float = 0.001
+    edge_contact: bool = False
     socket_boxes: tuple[Box, ...] = field(init=False, repr=False)
     socket_solids: tuple[Solid, ...] = field(init=False, repr=False)
     hole_carrier: Box = field(init=False, repr=False)
@@ -115,6 +128,8 @@ class World:
             raise ValueError(f"socket_position x must be on the wall surface ({self.wall.upper[0]}), got {position[0]}")
         if not (np.isfinite(self.contact_distance) and self.contact_distance > 0):
             raise ValueError(f"contact_distance must be positive, got {self.contact_distance}")
+        if not isinstance(self.edge_contact, bool):
+            raise ValueError(f"edge_contact must be a bool, got {self.edge_contact!r}")
         model = socket_model(self.socket)
         face_x = model.hole_face_x
         solids = tuple(solid.translated(position) for solid in model.solids)
@@ -146,12 +161,18 @@ class World:
             socket_position=np.array([self.wall.upper[0], y, z]),
             wall=self.wall,
             contact_distance=self.contact_distance,
+            edge_contact=self.edge_contact,
         )
 
     def with_socket(self, socket: str) -> "World":
         """The same wall and socket position with another socket kind."""
         return World(socket=socket, socket_position=self.socket_position, wall=self.wall,
-                     contact_distance=self.contact_distance)
+                     contact_distance=self.contact_distance, edge_contact=self.edge_contact)
+
+    @property
+    def contact_reach(self) -> float:
+        """How far off a convex edge a tip feels it, m: ``contact_distance`` with ``edge_contact``, else 0."""
+        return self.contact_distance if self.edge_contact else 0.0
 
     @property
     def solids(self) -> tuple[Box, ...]:
@@ -165,6 +186,7 @@ class World:
             "socket_position": self.socket_position.tolist(),
             "wall": self.wall.to_json(),
             "contact_distance": self.contact_distance,
+            **({"edge_contact": True} if self.edge_contact else {}),
         }
 
     @classmethod
@@ -175,6 +197,7 @@ class World:
             socket_position=np.asarray(data["socket_position"], dtype=float),
             wall=Box(data["wall"]["lower"], data["wall"]["upper"]),
             contact_distance=float(data["contact_distance"]),
+            edge_contact=bool(data.get("edge_contact", False)),
         )
 
     def __eq__(self, other: object) -> bool:
@@ -244,13 +267,13 @@ class World:
         array, single = _as_points(positions, "positions")
         band = self._check_band(band)
         codes = np.zeros(len(array), dtype=np.int64)
-        codes = _wk.contact_codes_numpy(array, PLUG_TIPS, self.pieces("solids"), band)
+        codes = _wk.contact_codes_numpy(array, PLUG_TIPS, self.pieces("solids"), band, self.contact_reach)
         return int(codes[0]) if single else codes
 
     def _feature(self, positions: np.ndarray, which: str, band: float | None) -> np.ndarray | int:
         array, single = _as_points(positions, "positions")
         band = self._check_band(band)
-        codes = _wk.contact_codes(array, PLUG_TIPS, self.pieces(which), band)
+        codes = _wk.contact_codes(array, PLUG_TIPS, self.pieces(which), band, self.contact_reach)
         return int(codes[0]) if single else codes
 
     def _check_band(self, band: float | None) -> float:

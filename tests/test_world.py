@@ -128,8 +128,9 @@ def test_the_round_and_sloped_solids_are_felt_along_their_normals(kind):
     """A tip just outside a slanted side feels both the y and the z bit when the side's normal has
     components above 1/3 on both axes (socket B's well sides, socket A's ring at 45°)."""
     world = World.default(kind)
-    if kind == "A":  # outside the ring at 45° up-left, level with it, 0.5 mm off its outer surface
-        direction = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4)])
+    if kind == "A":  # outside the ring, level with it, 0.5 mm off the middle of its facet at 45-50.6°
+        angle = np.pi / 4 + np.pi / 64
+        direction = np.array([np.cos(angle), np.sin(angle)])
         tip = np.r_[0.011, (0.0225 * np.cos(np.pi / 64) + 0.0005) * direction]
         expected = F.EDGE_NEG_Y | F.EDGE_NEG_Z  # the ring lies toward −y and −z of the tip
     else:  # inside the well, 0.5 mm from its upper-right side (from (0.01, 0.008) to (0.02, -0.002))

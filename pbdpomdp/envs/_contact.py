@@ -59,7 +59,7 @@ PARAMETERS = (
     "dt", "hold", "tau", "lateral_gain", "lateral_max", "friction", "slip_speed", "lever", "centroid_z",
     "band", "margin", "force_noise", "torque_noise", "bias_time", "force_bias", "torque_bias",
     "velocity_noise", "angular_noise", "max_speed", "face_x", "hole_radius", "depth_tolerance",
-    "first_socket",
+    "first_socket", "reach",
 )
 _P = {name: i for i, name in enumerate(PARAMETERS)}
 #: Standard normal variates consumed per step: wrench noise (6), bias innovation (6), velocity (3), angular (3).
@@ -145,15 +145,15 @@ def resolve_move_numpy(position, displacement, lower, upper, tips, work_lower, w
 
 # ---------------------------------------------------------------------------------------------
 @njit(cache=True)
-def contact_codes(position, pieces, tips, band, first_socket):
+def contact_codes(position, pieces, tips, band, reach, first_socket):
     """(code over all solids, code over pieces[first_socket:]) a plug centred at ``position`` (3,) feels.
 
     The world's own kernel (:func:`pbdpomdp._world_kernels.contact_codes`, the rules of
     :meth:`World.contact_feature`) on the exact solids ``pieces`` (P, 8), wall first.
     """
     point = position.reshape(1, 3)
-    every = _wk.contact_codes(point, tips, pieces, band)[0]
-    socket = _wk.contact_codes(point, tips, pieces[first_socket:], band)[0]
+    every = _wk.contact_codes(point, tips, pieces, band, reach)[0]
+    socket = _wk.contact_codes(point, tips, pieces[first_socket:], band, reach)[0]
     return every, socket
 
 
@@ -292,7 +292,7 @@ def advance(state, command, lower, upper, pieces, tips, work, holes, params, noi
     blocked = np.empty(3)
     resolve_move(old, displacement, lower, upper, tips, work[0], work[1], params[10], new, blocked)
     first_socket = int(params[22])
-    code, socket = contact_codes(new, pieces, tips, params[9], first_socket)
+    code, socket = contact_codes(new, pieces, tips, params[9], params[23], first_socket)
     alpha = 1.0 - math.exp(-dt / params[2])
     gain, f_max = params[3], params[4]
     pressing = (code & SURFACE) != 0 and v[0] <= 0.0  # moving away (v_x > 0) releases the contact
@@ -340,7 +340,7 @@ def advance_numpy(state, command, lower, upper, pieces, tips, work, holes, param
     old = state[0:3].copy()
     new, blocked = np.empty(3), np.empty(3)
     resolve_move_numpy(old, v * dt, lower, upper, tips, work[0], work[1], p["margin"], new, blocked)
-    code, socket = contact_codes(np.ascontiguousarray(new), pieces, tips, p["band"], int(p["first_socket"]))
+    code, socket = contact_codes(np.ascontiguousarray(new), pieces, tips, p["band"], p["reach"], int(p["first_socket"]))
     alpha = 1.0 - np.exp(-dt / p["tau"])
     bit = {name: bool(code & value) for name, value in
            (("s", SURFACE), ("py", POS_Y), ("ny", NEG_Y), ("pz", POS_Z), ("nz", NEG_Z))}

@@ -258,7 +258,7 @@ class SearchEnv(dm_env.Environment):
             "force_bias": config.force_bias, "torque_bias": config.torque_bias,
             "velocity_noise": config.velocity_noise, "angular_noise": config.angular_noise,
             "max_speed": config.max_speed, "face_x": self.world.socket_face_x, "hole_radius": HOLE_RADIUS,
-            "depth_tolerance": self.world.contact_distance, "first_socket": 1.0,
+            "depth_tolerance": self.world.contact_distance, "first_socket": 1.0, "reach": self.world.contact_reach,
         }
         self._params = np.array([values[name] for name in C.PARAMETERS], dtype=float)
         self._state = np.zeros(C.N_STATE)
@@ -302,7 +302,8 @@ class SearchEnv(dm_env.Environment):
         out[3:6] = cfg.torque_noise * noise[3:6]
         out[6:9] = cfg.velocity_noise * noise[12:15]
         out[9:12] = cfg.angular_noise * noise[15:18]
-        code, socket = C.contact_codes(self._state[0:3], self._pieces, self._tips, self.world.contact_distance, 1)
+        code, socket = C.contact_codes(self._state[0:3], self._pieces, self._tips, self.world.contact_distance,
+                                       self.world.contact_reach, 1)
         connected = C.connected(self._state[0:3], self._holes, self._tips, self._params[19], HOLE_RADIUS,
                                 self.world.contact_distance)
         observation = self._observation(C.wrench_feature(out[0:6]), socket != 0, bool(connected))

@@ -47,7 +47,7 @@ def test_contact_codes_agree_with_world(world):
     expected_socket = world.socket_contact(points)
     band = world.contact_distance
     for p, e, s in zip(points, expected, expected_socket):
-        every, socket = C.contact_codes(p, world.pieces("solids"), TIPS, band, 1)
+        every, socket = C.contact_codes(p, world.pieces("solids"), TIPS, band, world.contact_reach, 1)
         assert every == e
         assert (socket != 0) == s
     # both edge and surface codes occur in the sample

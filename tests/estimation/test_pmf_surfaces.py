@@ -12,7 +12,7 @@ import pytest
 
 from pbdpomdp.estimation import TWO_SIGMA_MASS, Grid, PointMassFilter
 from pbdpomdp.estimation.scripted import Move, run_script
-from pbdpomdp.world import PLUG_TIPS, Box, World
+from pbdpomdp.world import Box, World
 
 RES = 0.005
 EDGES = 2 | 4 | 8 | 16
@@ -69,11 +69,5 @@ def test_sliding_down_onto_the_socket_top_and_lifting_off_keeps_the_truth(world,
              Move((-0.2, 1.0, -0.3), distance=0.01), Move((1.0, 0.0, 0.0), distance=0.02)]
     path, filt, hpd = replay(world, grid, [0.03, -0.02, 0.07], moves, Box([0.02, -0.03, 0.06], [0.04, -0.01, 0.08]))
     assert set(path.features.tolist()) >= {16, 17}  # on the top, with and without the wall
-    # Known limit, kept visible: lifted straight off, the tips leave the top's front edge exactly level
-    # with the top and for one 0.5 mm step graze it — the front face is felt (the nearest-point rule,
-    # as MuJoCo's collision has it) — and on some grid offsets no 5 mm cell holding mass explains that
-    # (one recovery, the truth then lost). Up to the lift-off's edge the truth is kept everywhere.
-    front = world.socket_face_x
-    on_top = path.positions[-len(hpd):, 0] + PLUG_TIPS[:, 0].min() < front
-    assert filt.recoveries_ <= 1
-    assert np.all(hpd[on_top] < TWO_SIGMA_MASS)
+    assert filt.recoveries_ == 0
+    assert np.all(hpd < TWO_SIGMA_MASS)

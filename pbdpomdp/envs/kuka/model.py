@@ -281,7 +281,7 @@ def static_xml(world: World, config: ModelConfig, cut_holes: bool = True) -> tup
     """(mesh assets, geoms) of the wall and the socket, written from ``world``'s solids as they are:
     boxes as boxes, prisms as convex meshes, the hole carrier cut around the holes (solid when not
     ``cut_holes``: the kinematic world has no holes, its plug connects on the face)."""
-    white, grey, wood = "0.92 0.92 0.88 1", "0.75 0.75 0.72 1", "0.72 0.55 0.36 1"
+    white, wood = "0.92 0.92 0.88 1", "0.72 0.55 0.36 1"
     carrier = _hole_body(world)
     wall_cut = carrier is world.wall and cut_holes
     lines, assets = [], []
@@ -301,7 +301,7 @@ def static_xml(world: World, config: ModelConfig, cut_holes: bool = True) -> tup
             continue
         assets.append(f'<mesh name="socket_mesh{i}" vertex="{_f(solid.vertices().ravel())}"/>')
         lines.append(f'<geom name="socket_part{i}" type="mesh" mesh="socket_mesh{i}" {_STATIC} '
-                     f'class="socket" rgba="{grey}"/>')
+                     f'class="socket" rgba="{white}"/>')
     return "\n    ".join(assets), "\n      ".join(lines)
 
 
