@@ -100,8 +100,7 @@ def cell_store_runner(runner: Runner | None, study: str) -> Runner | None:
     holds one study and config, and every cell has its own), so a killed ablation resumes cell by cell."""
     if runner is None or runner.store is None:
         return runner
-    return Runner(workers=runner.workers, scheduler=runner.scheduler, store=runner.store / study,
-                  progress=runner.progress)
+    return runner.substore(study)
 
 
 def _claim(finding: Finding) -> str:

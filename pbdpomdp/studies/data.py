@@ -86,16 +86,24 @@ def q_greedy_demonstrations(config: Config, runner: Runner | None) -> DemoSet:
     return DemoSet(demos, meta={"source": "noisy-greedy"}).with_beliefs(pmf, n_jobs=local_jobs(plain))
 
 
+_RANKS = ("worst", "second-worst")
+
+
 def findings(grouped: dict, worst: list[int]) -> list[Finding]:
+    """The findings of §4.6.3 on ``grouped``; ``worst``: the worst teachers, the worst first."""
     out = []
     for condition, by_policy in grouped.items():
         d = {p: distances(r) for p, r in by_policy.items()}
         s = {p: successes(r) for p, r in by_policy.items()}
-        for teacher in worst:
+        for rank, teacher in zip(_RANKS, worst):
             g, q = f"GMM #{teacher}", f"Q-EM #{teacher}"
             if {g, q} <= set(d):
-                out.append(directional_finding(STUDY, f"{condition}: Q-EM of teacher #{teacher} travels less than "
-                                               f"GMM of teacher #{teacher}", "§4.6.3, Fig. 4.20", d[q], d[g], (q, g), success=(s[q], s[g])))
+                # Named by rank, not by number: another seed may find other worst teachers, and the
+                # replicates' findings are matched by their claim (the number is in the detail).
+                finding = directional_finding(STUDY, f"{condition}: Q-EM of the {rank} teacher travels less than "
+                                              "that teacher's GMM", "§4.6.3, Fig. 4.20", d[q], d[g], (q, g),
+                                              success=(s[q], s[g]))
+                out.append(dataclasses.replace(finding, detail=f"teacher #{teacher}: {finding.detail}"))
         if {"Q-Greedy", "Greedy"} <= set(d):
             from scipy import stats
 

@@ -399,13 +399,17 @@ class Results:
                      f"the worst two: {self.worst_two}.\n\n{teachers}\n")
         return "\n".join(parts)
 
-    def save(self, out_dir: str | Path) -> list[Path]:
-        """Write results.json, figures/teachers.png and report.md into ``out_dir`` (atomically)."""
+    def save(self, out_dir: str | Path, provenance: dict | None = None) -> list[Path]:
+        """Write results.json, figures/teachers.png and report.md into ``out_dir`` (atomically), with
+        ``provenance`` (:func:`~pbdpomdp.studies.common.provenance.collect`, default this process's)."""
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         from pbdpomdp.studies.common.figures.teachers import save_figure
+        from pbdpomdp.studies.common.provenance import collect
 
-        results = write_bytes_atomic(out_dir / "results.json", json.dumps(self.to_json(), indent=1).encode(),
+        provenance = provenance if provenance is not None else collect()
+        results = write_bytes_atomic(out_dir / "results.json",
+                                     json.dumps({**self.to_json(), "provenance": provenance}, indent=1).encode(),
                                      root=out_dir)
         make_dirs(out_dir / "figures", root=out_dir)  # a symlinked figures/ is refused, not followed
         figure = save_figure(self, out_dir / "figures" / "teachers.png")
@@ -413,7 +417,7 @@ class Results:
                               [("Times and tests", self.summary_markdown())],
                               [("Fig. 4.6 (bottom): time to connect once the socket is found; time and distance "
                                 "to the socket's edge per teacher", figure)],
-                              self.config.to_json(), self.config.seed, self.findings())
+                              self.config.to_json(), self.config.seed, self.findings(), provenance=provenance)
         return [results, figure, report]
 
 

@@ -229,22 +229,28 @@ class Toy2DResults:
         q, g = float(np.median(self.deviations["qem"])), float(np.median(self.deviations["gmm"]))
         verdict = "reproduced" if q < g and p < 0.05 else ("partly" if q < g else "not reproduced")
         closer = Finding("toy2d", "Q-EM rollouts are closer to the straight path", "§4.4.2, Fig. 4.7", verdict, p,
-                         f"median distance from the segment S-G: Q-EM {q:.3f} vs GMM {g:.3f} (one-sided MWU)")
+                         f"median distance from the segment S-G: Q-EM {q:.3f} vs GMM {g:.3f} (one-sided MWU)",
+                         one_sided=True, effect=q - g)
         return [lengths, closer]
 
-    def save(self, out_dir: str | Path) -> list[Path]:
-        """Write ``toy2d.png``, ``summary.json`` and ``report.md`` into ``out_dir``; returns the files."""
+    def save(self, out_dir: str | Path, provenance: dict | None = None) -> list[Path]:
+        """Write ``toy2d.png``, ``summary.json`` (the summary, the findings, the package version and
+        ``provenance``, default this process's) and ``report.md`` into ``out_dir``; returns the files."""
         import json
 
+        from pbdpomdp import __version__
+        from pbdpomdp.studies.common.provenance import collect
         from pbdpomdp.studies.common.report import markdown_table, write_bytes_atomic, write_report
 
         from pbdpomdp.studies.common.figures.toy2d import save_figure
 
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
+        provenance = provenance if provenance is not None else collect()
         figure = save_figure(self, out_dir / "toy2d.png")
-        summary = write_bytes_atomic(out_dir / "summary.json", json.dumps(self.summary(), indent=2).encode(),
-                                     root=out_dir)
+        data = {**self.summary(), "version": __version__, "findings": [f.to_json() for f in self.findings()],
+                "provenance": provenance}
+        summary = write_bytes_atomic(out_dir / "summary.json", json.dumps(data, indent=2).encode(), root=out_dir)
         rows = [
             {"policy": label, "median length": self.median_length[name],
              "median deviation": float(np.median(self.deviations[name])),
@@ -260,7 +266,7 @@ class Toy2DResults:
         report = write_report(out_dir, TITLE,
                               [("Rollouts", text)], [("Fig. 4.7: demonstrations, value, GMM and Q-EM rollouts",
                                                       figure)],
-                              self.config.to_json(), self.config.seed, self.findings())
+                              self.config.to_json(), self.config.seed, self.findings(), provenance=provenance)
         return [figure, summary, report]
 
 

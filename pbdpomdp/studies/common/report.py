@@ -1,7 +1,8 @@
 """The study report: one ``report.md`` with the run's provenance, findings, tables and figures.
 
 A report states what was run and what came out, so that a reader can redo it: a header with the
-package version (:data:`pbdpomdp.__version__`) and the seed, the study's configuration as a JSON
+package version (:data:`pbdpomdp.__version__`), the seed and the provenance (:mod:`.provenance`: git
+commit, library versions, CPU, numba target, platform), the study's configuration as a JSON
 block, the thesis's findings (§4.6-§4.7) each with its verdict and p-value *as computed* (a finding
 that does not reproduce is listed as "not reproduced", never dropped), then the study's own sections
 (markdown) and its figures embedded by paths relative to the report.
@@ -24,9 +25,10 @@ import numpy as np
 
 import pbdpomdp
 from pbdpomdp._atomic import write_bytes
+from pbdpomdp.studies.common.provenance import collect, markdown_lines
 from pbdpomdp.studies.common.stats import Finding
 
-__all__ = ["write_report", "markdown_table", "write_bytes_atomic", "FINDING_COLUMNS"]
+__all__ = ["write_report", "markdown_table", "write_bytes_atomic", "json_default", "FINDING_COLUMNS"]
 
 logger = logging.getLogger(__name__)
 
@@ -136,7 +138,7 @@ def findings_markdown(findings: Sequence[Finding]) -> str:
             + markdown_table(rows, columns, {"p": _format_p}))
 
 
-def _json_default(value: Any) -> Any:
+def json_default(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         return value.tolist()
     if isinstance(value, np.generic):
@@ -163,7 +165,8 @@ def _figure_link(caption: str, figure: str | os.PathLike, out_dir: Path, index: 
 def write_report(out_dir: str | os.PathLike, title: str, sections: Sequence[tuple[str, str]],
                  figures: Sequence[tuple[str, str | os.PathLike]], config: Mapping[str, Any], seed: int,
                  findings: Sequence[Finding] | None = None, *,
-                 metadata: Mapping[str, Any] | None = None, filename: str = "report.md") -> Path:
+                 metadata: Mapping[str, Any] | None = None, filename: str = "report.md",
+                 provenance: Mapping[str, Any] | None = None) -> Path:
     """Write ``out_dir/report.md`` atomically and return its path.
 
     Parameters
@@ -190,6 +193,10 @@ def write_report(out_dir: str | os.PathLike, title: str, sections: Sequence[tupl
         Extra provenance lines for the header (e.g. ``{"workers": 2, "elapsed [s]": 81.3}``).
     filename : str
         Name of the report file inside ``out_dir``.
+    provenance : mapping, optional
+        Where the numbers were computed (:func:`~pbdpomdp.studies.common.provenance.collect`: commit,
+        libraries, CPU, numba target, platform; with any note on results resumed under other
+        provenance); default: this process's.
 
     Returns
     -------
@@ -205,7 +212,7 @@ def write_report(out_dir: str | os.PathLike, title: str, sections: Sequence[tupl
     if not isinstance(filename, str) or not filename or Path(filename).name != filename:
         raise ValueError(f"filename must be a bare file name, got {filename!r}")
     try:
-        config_json = json.dumps(dict(config), indent=2, default=_json_default, allow_nan=True)
+        config_json = json.dumps(dict(config), indent=2, default=json_default, allow_nan=True)
     except (TypeError, ValueError) as error:
         raise ValueError(f"config is not JSON-serialisable: {error}") from None
     out_dir = Path(out_dir)
@@ -216,6 +223,7 @@ def write_report(out_dir: str | os.PathLike, title: str, sections: Sequence[tupl
              f"- package: pbdpomdp {pbdpomdp.__version__}\n- seed: {int(seed)}\n"]
     for key, value in (metadata or {}).items():
         parts[-1] += f"- {key}: {value}\n"
+    parts[-1] += markdown_lines(provenance if provenance is not None else collect())
     parts.append(f"## Configuration\n\n```json\n{config_json}\n```\n")
     if findings is not None:
         parts.append("## Findings of the thesis\n\n" + findings_markdown(findings))

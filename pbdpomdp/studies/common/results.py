@@ -18,6 +18,7 @@ import numpy as np
 
 from pbdpomdp import __version__
 from pbdpomdp._atomic import make_dirs, write_text
+from pbdpomdp.studies.common.provenance import collect
 from pbdpomdp.studies.common.report import markdown_table, write_report
 from pbdpomdp.studies.common.search import EM_SAMPLES, RolloutSettings, distances
 from pbdpomdp.studies.common.stats import Finding, pairwise, summarise
@@ -145,18 +146,21 @@ class SearchResults:
                 f"the budget of {self.config.settings.max_steps} steps):\n\n{text}\n\n"
                 f"Pairwise two-sided Mann-Whitney U, Holm-corrected within each condition:\n\n{pairs}\n")
 
-    def save(self, out_dir: Path, n_jobs: int = 1) -> list[Path]:
+    def save(self, out_dir: Path, n_jobs: int = 1, provenance: dict | None = None) -> list[Path]:
         """Write results.json, the figures and report.md into ``out_dir``; returns the files written.
 
         ``n_jobs`` > 1 renders the figures in that many joblib processes (the same PNG files: each
-        figure is drawn from the same data by the same code, only elsewhere).
+        figure is drawn from the same data by the same code, only elsewhere). ``provenance``
+        (:func:`~pbdpomdp.studies.common.provenance.collect`, default this process's) goes into
+        results.json and the report.
         """
+        provenance = provenance if provenance is not None else collect()
         if not (isinstance(n_jobs, (int, np.integer)) and not isinstance(n_jobs, bool) and n_jobs >= 1):
             raise ValueError(f"n_jobs must be a positive int, got {n_jobs!r}")
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
-        written = [write_text(out_dir / "results.json", json.dumps(self.to_json(), indent=1, default=json_default),
-                              root=out_dir)]
+        written = [write_text(out_dir / "results.json", json.dumps({**self.to_json(), "provenance": provenance},
+                                                                   indent=1, default=json_default), root=out_dir)]
         if self.figure_makers:
             make_dirs(out_dir / "figures", root=out_dir)  # a symlinked figures/ is refused, not followed
         targets = [out_dir / "figures" / name for _, name, _ in self.figure_makers]
@@ -173,5 +177,5 @@ class SearchResults:
         written.extend(paths)
         sections = [("Distances", self.summary_markdown()), *self.sections]
         written.append(write_report(out_dir, self.title, sections, figures, self.config.to_json(),
-                                    self.config.seed, self.findings))
+                                    self.config.seed, self.findings, provenance=provenance))
         return written

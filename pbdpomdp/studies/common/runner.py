@@ -12,7 +12,9 @@ and resumably.
   checksum (written before checksums), of another task or set-up, or edited (checksum mismatch) is
   never used: one warning names it and why, it is recomputed, and :attr:`Runner.summary` counts it.
 * A store remembers the package version and the study config in ``manifest.json``; reusing it for
-  another version or config is refused (results of two set-ups are never mixed).
+  another version or config is refused (results of two set-ups are never mixed). It also lists the
+  provenance (:mod:`.provenance`: commit, libraries, CPU, numba target) of each run that wrote into
+  it; resuming it under other provenance is allowed, with a warning and :attr:`Runner.resumed_from`.
 * A store is locked (:mod:`.store_lock`) while a runner uses it: a second process is refused at once
   with :class:`~.store_lock.FolderInUse`; a lock left by a killed run is taken over with a note.
 """
@@ -30,6 +32,7 @@ import numpy as np
 
 from pbdpomdp import __version__
 from pbdpomdp._atomic import make_dirs, write_text
+from pbdpomdp.studies.common import provenance
 from pbdpomdp.studies.common.store_lock import FolderInUse, FolderLock
 
 __all__ = ["Task", "Runner", "RunSummary", "seed_sequence", "key_name", "StoreMismatch", "FolderInUse"]
@@ -127,6 +130,8 @@ class Runner:
         self.summary = RunSummary()  # of the last run()
         self._setup = ""  # digest of the manifest, once open_store() has read or written it
         self._lock: FolderLock | None = None  # released with it when the runner is deleted
+        #: Notes (one line each) on store files read back that were written under other provenance.
+        self.resumed_from: list[str] = []
 
     # -- lock ---------------------------------------------------------------------------------
     def lock(self) -> None:
@@ -157,13 +162,21 @@ class Runner:
 
     # -- store --------------------------------------------------------------------------------
     def open_store(self, study: str, config: dict) -> None:
-        """Create or check the store's manifest for ``study`` and ``config``."""
+        """Create or check the store's manifest for ``study`` and ``config``.
+
+        The manifest also lists the provenance of every run that wrote into the store
+        (:mod:`.provenance`; not part of the set-up a rollout file is checked against). Resuming a
+        store written under other provenance (another commit, CPU, library build...) is allowed but
+        never silent: one warning, and a note in :attr:`resumed_from` for the report."""
         if self.store is None:
             return
         self.lock()
         config = json.loads(json.dumps(config))  # as it reads back (tuples become lists)
         manifest = {"study": study, "version": __version__, "config": config}
         path = self.store / MANIFEST
+        current = provenance.collect()
+        current.pop("resumed_from")
+        history = [current]
         if path.exists():
             try:
                 found = json.loads(path.read_text())
@@ -177,9 +190,26 @@ class Runner:
                 raise StoreMismatch(
                     f"results folder {self.store} holds another study or config ({found.get('study')}): "
                     "use another --out folder")
-        else:
-            _write_atomic(path, manifest)
+            history = found.get("provenance") or [{}]  # {}: written before provenance was recorded
+            others = [provenance.differences(old, current) for old in history]
+            others = [changed for changed in others if changed]
+            if len(others) == len(history):  # no earlier run had this provenance
+                history.append(current)
+            for changed in others:
+                note = f"resumed from results written under other provenance: {provenance.describe(changed)}"
+                if note not in self.resumed_from:
+                    self.resumed_from.append(note)
+                    log.warning("%s: %s", self.store, note)
+        _write_atomic(path, {**manifest, "provenance": history})
         self._setup = hashlib.sha256(json.dumps(manifest).encode()).hexdigest()
+
+    def substore(self, name: str) -> Runner:
+        """A runner on the same workers whose store is the folder ``name`` inside this one's (None
+        without a store), sharing :attr:`resumed_from` and the progress callback."""
+        child = Runner(workers=self.workers, scheduler=self.scheduler,
+                       store=None if self.store is None else self.store / name, progress=self.progress)
+        child.resumed_from = self.resumed_from
+        return child
 
     def _identity(self, seed: int) -> str:
         """The set-up a rollout file must have been written for: this store's manifest and ``seed``."""

@@ -22,7 +22,7 @@ from itertools import combinations
 import numpy as np
 from scipy import stats
 
-__all__ = ["summarise", "holm", "pairwise", "less_than", "gehan_less_than", "Finding", "ALPHA"]
+__all__ = ["summarise", "holm", "pairwise", "less_than", "gehan_less_than", "Finding", "ALPHA", "VERDICTS"]
 
 ALPHA = 0.05
 
@@ -107,23 +107,42 @@ def gehan_less_than(a: np.ndarray, a_observed: np.ndarray, b: np.ndarray, b_obse
     return float(stats.norm.sf(w / np.sqrt(variance)))
 
 
+VERDICTS = ("reproduced", "not reproduced", "partly", "not tested")
+
+
 @dataclass(frozen=True)
 class Finding:
-    """A finding of the thesis and what our run says of it."""
+    """A finding of the thesis and what our run says of it.
+
+    ``one_sided``: ``p_value`` is a one-sided p of the claim's direction (what replicates can be
+    combined on, :mod:`.replicates`); ``effect``: the claim's effect where it has one, for "A travels
+    less than B" median(A) − median(B) in m (negative: the claimed direction)."""
 
     study: str
     claim: str
     source: str  # where in the chapter
-    verdict: str  # "reproduced" | "not reproduced" | "partly" | "not tested"
+    verdict: str  # one of VERDICTS
     p_value: float | None
     detail: str
+    one_sided: bool = False
+    effect: float | None = None
 
     def __post_init__(self) -> None:
-        if self.verdict not in ("reproduced", "not reproduced", "partly", "not tested"):
+        if self.verdict not in VERDICTS:
             raise ValueError(f"unknown verdict {self.verdict!r}")
 
     def to_json(self) -> dict:
         return asdict(self)
+
+    @classmethod
+    def from_json(cls, data: dict) -> "Finding":
+        """Inverse of :meth:`to_json` (a results.json written before ``one_sided`` and ``effect``
+        existed reads back without them)."""
+        names = ("study", "claim", "source", "verdict", "p_value", "detail", "one_sided", "effect")
+        if not isinstance(data, dict) or not {"study", "claim", "verdict"} <= set(data):
+            raise ValueError(f"not a finding record: {data!r:.80}")
+        return cls(**{"source": "", "p_value": None, "detail": "",
+                      **{k: v for k, v in data.items() if k in names}})
 
 
 def directional_finding(study: str, claim: str, source: str, smaller: np.ndarray, larger: np.ndarray,
@@ -158,4 +177,4 @@ def directional_finding(study: str, claim: str, source: str, smaller: np.ndarray
     if success is not None:
         rates = [float(np.mean(s)) for s in ok]
         detail += f"; reached the goal: {names[0]} {rates[0]:.0%}, {names[1]} {rates[1]:.0%}"
-    return Finding(study, claim, source, verdict, p, detail)
+    return Finding(study, claim, source, verdict, p, detail, one_sided=True, effect=m_small - m_large)

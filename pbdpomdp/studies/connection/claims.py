@@ -70,9 +70,10 @@ def _all_less(claim: str, source: str, d: dict, pairs: list[tuple[str, str]]) ->
     rates = ", ".join(f"{n} {int(d[n].connected.sum())}/{len(d[n].connected)}" for n in names)
     medians = ", ".join(f"{n} {np.median(d[n].observed):.3f} m" for n in names if d[n].connected.any())
     tests = ", ".join(f"{a} < {b}: p = {q:.3g}" for (a, b), q in zip(pairs, p))
+    # The largest Holm-adjusted p is a one-sided p of "every pair in the claimed direction".
     return Finding(STUDY, claim, source, verdict, float(np.max(p)),
                    f"connected {rates}; medians of the connected {medians}; {tests} "
-                   "(one-sided Gehan test, failures censored at their distance, Holm)")
+                   "(one-sided Gehan test, failures censored at their distance, Holm)", one_sided=True)
 
 
 def _less_variable(claim: str, source: str, d: dict, a: str, b: str) -> Finding:
