@@ -11,6 +11,10 @@ Every study module follows one contract, which the CLI (:mod:`pbdpomdp.cli.study
   ``results.findings``, the thesis's claims with their verdicts;
 * ``TITLE`` — the title of its report.
 
+``study NAME --seeds N`` (:mod:`pbdpomdp.studies.common.replicates`) runs the study at N root seeds
+and matches the findings across them by (study, claim): a claim's text must not depend on the seed
+(the data study says "the worst teacher"; which teacher that is goes into the finding's detail).
+
 The modules are imported only when a study is asked for (:attr:`Study.module`), so listing the
 studies (``pbdpomdp study --help``) costs no import of numba kernels or MuJoCo.
 """

@@ -236,7 +236,7 @@ def load_replicate(folder: Path, seed: int, config: Mapping[str, Any],
         findings = tuple(Finding.from_json(f) for f in data["findings"])
     except (OSError, ValueError, KeyError, TypeError) as error:
         raise ValueError(f"{path} cannot be read back ({error}); remove {folder} to rerun that seed") from None
-    wanted = json.loads(json.dumps(dict(config)))
+    wanted = json.loads(json.dumps(dict(config), default=json_default))
     version = data.get("version", (data.get("provenance") or {}).get("package"))
     if version != __version__ or data.get("config") != wanted:
         raise ValueError(f"{folder} holds seed {seed} of another pbdpomdp version or config; use another --out "
