@@ -76,6 +76,7 @@ __all__ = [
     "GMRConditional",
     "GaussianMixture",
     "select_n_components",
+    "warm_start",
 ]
 
 logger = logging.getLogger(__name__)
@@ -550,12 +551,20 @@ class BICSelection(NamedTuple):
     bic: np.ndarray
 
 
+def warm_start(model: GaussianMixture) -> dict[str, np.ndarray]:
+    """The constructor arguments that start EM from ``model``'s fitted parameters (a warm start)."""
+    model._check_fitted()
+    return {"weights_init": model.weights_ / model.weights_.sum(), "means_init": model.means_.copy(),
+            "covariances_init": model.covariances_.copy()}
+
+
 def select_n_components(
     X: np.ndarray,
     candidates: Sequence[int],
     *,
     rng: np.random.Generator | int,
     sample_weight: np.ndarray | None = None,
+    warm: GaussianMixture | None = None,
     **options: Any,
 ) -> BICSelection:
     """Fit one mixture per candidate K and keep the one with the lowest (weighted) BIC.
@@ -569,6 +578,9 @@ def select_n_components(
         Randomness of the initialisations (one stream shared by the candidates, in order).
     sample_weight : (N,) array, optional
         Sample weights (see the module docstring for what n means in the BIC).
+    warm : GaussianMixture, optional
+        A fitted mixture over the same columns: the candidate with its number of components starts EM
+        from its parameters (a warm start, drawing nothing), the others from k-means++.
     **options
         Further :class:`GaussianMixture` arguments (``reg_covar``, ``max_iter``, ...).
     """
@@ -585,7 +597,10 @@ def select_n_components(
     for index, k in enumerate(candidates):
         if k > n_positive:
             continue
-        model = GaussianMixture(k, **options).fit(X, sample_weight, rng=generator)
+        if warm is not None and k == warm.n_components_:
+            model = GaussianMixture(k, **warm_start(warm), **options).fit(X, sample_weight)
+        else:
+            model = GaussianMixture(k, **options).fit(X, sample_weight, rng=generator)
         scores[index] = model.bic(X, sample_weight)
         if best is None or scores[index] < best_score:
             best, best_score = model, scores[index]

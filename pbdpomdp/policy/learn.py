@@ -46,7 +46,7 @@ import pbdpomdp
 from pbdpomdp.policy.control import GMMPolicy
 from pbdpomdp.policy.wrench import WrenchPolicy
 from pbdpomdp.policy.critic import CriticConfig, FittedPolicyEvaluation, Transitions, td_weights
-from pbdpomdp.policy.gmm import GaussianMixture, select_n_components
+from pbdpomdp.policy.gmm import GaussianMixture, select_n_components, warm_start
 
 __all__ = [
     "LearnConfig",
@@ -175,12 +175,16 @@ class PolicyData:
         Index of each sample's transition.
     teacher : (N,) int array
         Teacher id of each sample (-1 when the metadata has none).
+    demonstration : (E,) int array
+        Index (in the demonstrations learned from) of each critic episode ``transitions.episode``
+        (a demonstration with fewer than 2 samples before connection gives none).
     """
 
     X: np.ndarray
     transitions: Transitions
     sample_transition: np.ndarray
     teacher: np.ndarray
+    demonstration: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
 
 def select_teachers(demos: Any, teachers: Iterable[int] | None) -> Any:
@@ -211,7 +215,7 @@ def policy_data(
 ) -> PolicyData:
     """Extract the policy samples and the critic's transitions (see the module docstring)."""
     demos = select_teachers(demos, teachers)
-    rows, episodes, success, sample_steps, sample_teacher = [], [], [], [], []
+    rows, episodes, success, sample_steps, sample_teacher, used = [], [], [], [], [], []
     offset = 0
     for index, demo in enumerate(demos):
         if demo.belief is None:
@@ -231,6 +235,7 @@ def policy_data(
         sample_steps.append(offset + moving)
         sample_teacher.append(np.full(moving.size, int(demo.meta.get("teacher", -1))))
         episodes.append(beliefs)
+        used.append(index)
         success.append(demo.connected_at is not None)
         offset += end - 1
     if not episodes:
@@ -242,7 +247,7 @@ def policy_data(
     keep = np.arange(0, X.shape[0], subsample)
     if keep.size == 0:
         raise ValueError(f"no demonstration step is faster than min_speed = {min_speed} m/s")
-    return PolicyData(X[keep], transitions, steps[keep], teacher[keep])
+    return PolicyData(X[keep], transitions, steps[keep], teacher[keep], np.array(used, dtype=np.int64))
 
 
 @dataclass(frozen=True)
@@ -270,17 +275,29 @@ class LearnResult:
     bic: dict[int, float] | None
 
 
-def _fit(X, weights, config: LearnConfig, rng) -> tuple[GaussianMixture, dict[int, float] | None]:
+def _fit(X, weights, config: LearnConfig, rng,
+         init: GaussianMixture | None = None) -> tuple[GaussianMixture, dict[int, float] | None]:
+    """EM (or BIC selection) on ``X`` as ``config`` says; ``init`` (a mixture in the data's units) is a
+    warm start: EM with its K starts from its parameters (with K by BIC, that candidate does)."""
     if config.covariance_floor is None:
         scale, reg_covar = np.ones(X.shape[1]), config.reg_covar
     else:  # the columns [xdot (3), x_map (3), H] in units of their floors, then mapped back
         velocity, position, entropy = config.covariance_floor
         scale, reg_covar = np.array([velocity] * 3 + [position] * 3 + [entropy]), 1.0
     options = dict(reg_covar=reg_covar, tol=config.tol, max_iter=config.max_iter, n_init=config.n_init)
+    warm = None
+    if init is not None:
+        if init.n_features_in_ != X.shape[1]:
+            raise ValueError(f"the warm start has {init.n_features_in_} columns, the data {X.shape[1]}")
+        warm = GaussianMixture.from_parameters(init.weights_, init.means_ / scale,
+                                               init.covariances_ / np.outer(scale, scale), **options)
     if config.n_components is not None:
-        model, bic = GaussianMixture(config.n_components, **options).fit(X / scale, weights, rng=rng), None
+        start = {} if warm is None or warm.n_components_ != config.n_components else warm_start(warm)
+        model = GaussianMixture(config.n_components, **start, **options).fit(X / scale, weights, rng=rng)
+        bic = None
     else:
-        selection = select_n_components(X / scale, config.bic_candidates, rng=rng, sample_weight=weights, **options)
+        selection = select_n_components(X / scale, config.bic_candidates, rng=rng, sample_weight=weights, warm=warm,
+                                        **options)
         # BIC in the scaled units differs from the data's by a constant (2 n sum log scale): same choice.
         model, bic = selection.model, {k: float(v) for k, v in zip(selection.n_components, selection.bic)}
     if config.covariance_floor is None:
@@ -288,6 +305,10 @@ def _fit(X, weights, config: LearnConfig, rng) -> tuple[GaussianMixture, dict[in
     unscaled = GaussianMixture.from_parameters(
         model.weights_, model.means_ * scale, model.covariances_ * np.outer(scale, scale),
         **{**options, "reg_covar": config.reg_covar})
+    # EM's record kept; its mean log-likelihoods in the data's units (the density of x = scale * s).
+    shift = float(np.log(scale).sum())
+    unscaled._set_fitted(unscaled.weights_, unscaled.means_, unscaled.covariances_, converged=model.converged_,
+                         n_iter=model.n_iter_, lower_bounds=[v - shift for v in model.lower_bounds_])
     return unscaled, bic
 
 
@@ -298,6 +319,7 @@ def learn_policy(
     rng: np.random.Generator | int,
     config: LearnConfig | None = None,
     teachers: Iterable[int] | None = None,
+    init: GaussianMixture | None = None,
 ) -> LearnResult:
     """Learn the belief policy pi_theta1 from demonstrations (with beliefs).
 
@@ -311,6 +333,10 @@ def learn_policy(
     config : LearnConfig, optional
     teachers : iterable of int, optional
         Learn from these teachers' demonstrations only.
+    init : GaussianMixture, optional
+        Warm start: EM starts from this mixture's parameters (over the same 7 columns, data units) when
+        it has the K being fitted (``config.n_components``, or that BIC candidate); an improvement round
+        (:mod:`pbdpomdp.studies.rounds`) passes the previous round's mixture.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
@@ -335,7 +361,7 @@ def learn_policy(
         weights = transition_weights[data.sample_transition]
         if not np.any(weights > 0):
             weights = np.ones_like(weights)  # every sample was the worst transition: nothing to prefer
-    model, bic = _fit(data.X, weights, config, generator)
+    model, bic = _fit(data.X, weights, config, generator, init)
     teachers_used = sorted({int(t) for t in data.teacher if t >= 0})
     metadata = {
         "method": method,
@@ -343,6 +369,7 @@ def learn_policy(
         "n_demonstrations": int(np.unique(data.transitions.episode).size),
         "n_samples": int(data.X.shape[0]),
         "n_components": int(model.n_components_),
+        "em": {"n_iter": int(model.n_iter_), "converged": bool(model.converged_), "warm_start": init is not None},
         "config": config.to_json(),
         "pbdpomdp": pbdpomdp.__version__,
     }

@@ -16,18 +16,18 @@ from typing import Any
 
 import numpy as np
 
-from pbdpomdp.io.dataset import DemoSet, Demonstration
+from pbdpomdp.io.dataset import DemoSet
 from pbdpomdp.policy.learn import learn_policy
 from pbdpomdp.studies import exp1
 from pbdpomdp.studies.common.results import SearchResults, SearchStudyConfig
-from pbdpomdp.studies.common.runner import Runner, Task
+from pbdpomdp.studies.common.runner import Runner
 from pbdpomdp.studies.common.search import (baseline_policies, belief_model, distances, local_jobs, run_conditions,
-                                            search_filter, search_grid, search_rollout, study_learn_config,
-                                            successes, teacher_demonstrations)
+                                            study_learn_config, successes, teacher_demonstrations)
 from pbdpomdp.studies.common.stats import ALPHA, Finding, directional_finding
+from pbdpomdp.studies.improve import search_demonstrations
 from pbdpomdp.world import World
 
-__all__ = ["Config", "run", "worst_teachers", "q_greedy_demonstrations"]
+__all__ = ["Config", "run", "worst_teachers", "q_greedy_demonstrations", "q_greedy_learning"]
 
 STUDY = "data"
 TITLE = "Importance of data: the worst teachers and Q-Greedy"
@@ -66,24 +66,15 @@ def q_greedy_demonstrations(config: Config, runner: Runner | None) -> DemoSet:
     """The noisy Greedy demonstrator's searches as demonstrations with beliefs (goal: the socket found)."""
     from pbdpomdp.policy import registry as policy_registry
 
-    start = exp1.conditions()[0]
-    tasks = [Task((STUDY, "q-greedy-demo", "noisy-greedy", f"{i:04d}"), search_rollout,
-                  {"policy": policy_registry.make("noisy-greedy"), "settings": config.settings, "record": True,
-                   "condition": dataclasses.replace(start, name="start-region", start=None)})
-             for i in range(config.greedy_searches)]
-    plain = Runner(workers=runner.workers, scheduler=runner.scheduler) if runner else Runner()
-    demos = []
-    for index, (key, result) in enumerate(plain.run(tasks, config.seed).items()):
-        r = result["recording"]
-        last = len(r["time"]) - 1
-        demos.append(Demonstration(
-            time=r["time"], velocity=r["velocity"], angular_velocity=r["angular_velocity"], wrench=r["wrench"],
-            feature=r["feature"].astype(int), belief=None, true_position=r["true_position"],
-            meta={"teacher": 0, "socket": "A", "trial": index, "success": bool(result["success"]),
-                  "source": "noisy-greedy", "socket_position": [0.0, 0.0, 0.0]},
-            edge_at=last if result["success"] else None, connected_at=last if result["success"] else None))
-    pmf = search_filter(World.default("A"), search_grid(), belief_model(config.settings))
-    return DemoSet(demos, meta={"source": "noisy-greedy"}).with_beliefs(pmf, n_jobs=local_jobs(plain))
+    return search_demonstrations(policy_registry.make("noisy-greedy"), config.greedy_searches, config.settings,
+                                 config.seed, runner, (STUDY, "q-greedy-demo", "noisy-greedy"),
+                                 meta={"teacher": 0, "source": "noisy-greedy"}, set_meta={"source": "noisy-greedy"})
+
+
+def q_greedy_learning(config: Config, greedy_demos: DemoSet) -> tuple:
+    """The ``learn_policy`` arguments of Q-Greedy: Q-EM of the noisy-greedy demonstrations."""
+    return (greedy_demos, "qem", np.random.default_rng(np.random.SeedSequence([config.seed, 4_6_3])),
+            study_learn_config(greedy_demos, config.weight_rescaling, config.em_samples), None)
 
 
 def findings(grouped: dict, worst: list[int]) -> list[Finding]:
@@ -115,8 +106,7 @@ def learning_jobs(config: Config, worst: list[int], greedy_demos: DemoSet) -> li
     demos = teacher_demonstrations(config.seed, config.trials_per_socket,
                                    belief=belief_model(config.settings)).select(socket="A")
     teacher_config = study_learn_config(demos, config.weight_rescaling, config.em_samples)
-    jobs = [("Q-Greedy", (greedy_demos, "qem", np.random.default_rng(np.random.SeedSequence([config.seed, 4_6_3])),
-                          study_learn_config(greedy_demos, config.weight_rescaling, config.em_samples), None))]
+    jobs = [("Q-Greedy", q_greedy_learning(config, greedy_demos))]
     by_teacher = {t: np.random.default_rng(np.random.SeedSequence([config.seed, 46])).spawn(2) for t in worst}
     for method, name, index in (("qem", "Q-EM", 1), ("gmm", "GMM", 0)):
         jobs += [(f"{name} #{t}", (demos, method, by_teacher[t][index], teacher_config, (t,))) for t in worst]
