@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from pbdpomdp import __version__
 
 #: Sub-modules of ``pbdpomdp.cli`` that register subcommands, in the order ``--help`` lists them.
-COMMANDS: tuple[str, ...] = ("demo", "study", "learn", "data", "bench")
+COMMANDS: tuple[str, ...] = ("demo", "study", "learn", "improve", "data", "bench")
 
 
 class _Parser(argparse.ArgumentParser):

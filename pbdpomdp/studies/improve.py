@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from pbdpomdp.io.dataset import DemoSet, Demonstration
+from pbdpomdp.policy.gmm import GaussianMixture
 from pbdpomdp.policy.learn import LearnResult, learn_policy
 from pbdpomdp.studies.common.runner import Runner, Task, seed_sequence
 from pbdpomdp.studies.common.search import (Condition, RolloutSettings, belief_model, local_jobs, search_filter,
@@ -230,11 +231,10 @@ def collect_round(previous: Round, config: RoundConfig, seed: int, runner: Runne
     return searches, previous.data.add(index, searches)
 
 
-def refit_round(previous: Round, searches: DemoSet, data: RoundData, config: RoundConfig, seed: int,
-                prefix: Sequence[str] = ("improve",)) -> Round:
-    """Round ``previous.index + 1``: Q-EM on ``data`` warm-started from ``previous``'s mixture."""
-    index = previous.index + 1
-    model = previous.policy.model
+def refit_round(index: int, model: GaussianMixture, searches: DemoSet, data: RoundData, config: RoundConfig,
+                seed: int, prefix: Sequence[str] = ("improve",)) -> Round:
+    """Round ``index``: Q-EM on ``data`` (with ``searches``, that round's) warm-started from ``model``, the
+    previous round's mixture (the arguments are what the refit needs: cheap to send to a worker)."""
     result = _learn(data.training(), _learn_rng(seed, prefix, index), config,
                     None if config.choose_k else int(model.n_components_), init=model)
     return Round(index, result, data, searches)
@@ -244,7 +244,7 @@ def improve_round(previous: Round, config: RoundConfig, seed: int, runner: Runne
                   prefix: Sequence[str] = ("improve",)) -> Round:
     """One round from ``previous``: its policy's searches, the data set, the warm-started refit."""
     searches, data = collect_round(previous, config, seed, runner, prefix)
-    return refit_round(previous, searches, data, config, seed, prefix)
+    return refit_round(previous.index + 1, previous.policy.model, searches, data, config, seed, prefix)
 
 
 def run_rounds(demos: DemoSet, rounds: int, config: RoundConfig, seed: int, runner: Runner | None = None,

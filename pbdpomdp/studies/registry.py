@@ -88,6 +88,8 @@ STUDIES: tuple[Study, ...] = (
     Study("connection", "pbdpomdp.studies.connection"),
     # Experiment 1 in twelve cells of modelling choices (~15 min): run on its own, not by ``study all``.
     Study("ablation", "pbdpomdp.studies.ablation", in_all=False),
+    # Q-EM improvement rounds from the policies' own searches (~15 min): on its own, not by ``study all``.
+    Study("rounds", "pbdpomdp.studies.rounds", in_all=False),
 )
 
 

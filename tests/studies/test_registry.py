@@ -16,9 +16,10 @@ def test_names_are_unique_and_in_the_order_study_all_runs_them():
     # exp1 simulates the teachers' protocol that the teachers study then reports on.
     assert names.index("exp1") < names.index("teachers")
     assert set(names) == {"exp1", "exp2", "exp3", "data", "generalisation", "teachers", "toy2d", "connection",
-                          "ablation"}
-    # `study all` runs every study but the ablation (a study of our modelling choices, not the thesis's).
-    assert registry.all_names() == tuple(n for n in names if n != "ablation")
+                          "ablation", "rounds"}
+    # `study all` runs every study but the ablation (a study of our modelling choices, not the thesis's)
+    # and the improvement rounds (the thesis's next step, ~15 min).
+    assert registry.all_names() == tuple(n for n in names if n not in ("ablation", "rounds"))
 
 
 @pytest.mark.parametrize("name", registry.names())
