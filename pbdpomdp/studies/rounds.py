@@ -20,7 +20,8 @@ that is no worse, or not significantly worse, goes on.
 
 Findings, per chain: round r travels less than round r-1 (Experiment 1's conditions pooled, and the
 grid; one-sided Gehan test, Holm over the chain's rounds), and whether the rounds fix the conditions
-where one round fails: the last round travels less than round 0 from Left and from Right. Every round's
+where one round fails: the chain's kept round travels less than round 0 from Left and from Right
+(one-sided Gehan test). Every round's
 policy is saved in ``policies/`` (the library's policy format), so any round can be rerun or rendered.
 """
 from __future__ import annotations
@@ -145,9 +146,11 @@ def _pooled(grouped: dict, name: str) -> list[dict]:
     return [r for condition in exp1.CONDITIONS for r in grouped[condition][name]]
 
 
-def findings(grouped: dict, done: dict[str, int]) -> list[Finding]:
-    """Round r against round r-1 (pooled Experiment 1, grid; Holm over rounds), last round against
-    round 0 from Left and Right, per chain; ``done[chain]`` is the chain's last round evaluated."""
+def findings(grouped: dict, done: dict[str, int], kept: dict[str, int] | None = None) -> list[Finding]:
+    """Round r against round r-1 (pooled Experiment 1, grid; Holm over rounds) up to ``done[chain]``, the
+    chain's last round evaluated; the chain's kept round (``kept[chain]``, by the stop rule; default
+    the last) against round 0 from Left and Right."""
+    kept = kept or done
     out = []
     for chain, last in done.items():
         for where in (EXP1, GRID):
@@ -160,13 +163,16 @@ def findings(grouped: dict, done: dict[str, int]) -> list[Finding]:
                                                   SOURCE, distances(cur), distances(prev), (f"r{r}", f"r{r - 1}"),
                                                   success=(successes(cur), successes(prev))))
             out.extend(holm_findings(family))
-        if last >= 1:
-            for condition in ("Left", "Right"):
-                cur, first = grouped[condition][_name(chain, last)], grouped[condition][_name(chain, 0)]
-                out.append(directional_finding(
-                    STUDY, f"{chain}, {condition}: the rounds fix it (round {last} travels less than round 0)",
-                    "§4.6.2, §4.7", distances(cur), distances(first), (f"r{last}", "r0"),
-                    success=(successes(cur), successes(first))))
+        final = kept[chain]
+        for condition in ("Left", "Right"):
+            claim = f"{chain}, {condition}: the rounds fix it (the kept round travels less than round 0)"
+            if final == 0:
+                out.append(Finding(STUDY, claim, "§4.6.2, §4.7", "not tested", None,
+                                   "the stop rule kept round 0: no improved round to compare"))
+                continue
+            cur, first = grouped[condition][_name(chain, final)], grouped[condition][_name(chain, 0)]
+            out.append(directional_finding(STUDY, claim, "§4.6.2, §4.7", distances(cur), distances(first),
+                                           (f"r{final}", "r0"), success=(successes(cur), successes(first))))
     return out
 
 
@@ -291,7 +297,8 @@ def run(config: Config, runner: Runner | None = None) -> RoundsResults:
         if stops[chain]["kept"] is None:
             stops[chain]["kept"] = history[chain][-1].index
     done = {chain: history[chain][-1].index for chain in CHAINS}
-    results = RoundsResults(STUDY, TITLE, config, grouped, findings(grouped, done),
+    kept = {chain: stops[chain]["kept"] for chain in CHAINS}
+    results = RoundsResults(STUDY, TITLE, config, grouped, findings(grouped, done, kept),
                             figure_makers=_figures(history, grouped), extra={"stop_rule": stops}, history=history)
     results.sections.extend(_sections(history, stops, config))
     return results
@@ -330,9 +337,10 @@ def _sections(history: dict[str, list[Round]], stops: dict, config: Config) -> l
               "behaviour produced each sample, so the TD errors of two sources are not on one footing; the table "
               "gives how V and the TD errors drift and whether the weights (by rank: uniform on [0, 1] overall) "
               "favour the newest searches (mean above 0.5) or the original data.\n\n" + critic)
+    choice = "re-chosen by BIC each round" if config.choose_k else "fixed to round 0's"
     keep = "every round's searches" if config.keep_last is None else f"the searches of the last {config.keep_last} rounds"
     data = (f"Each round adds {config.searches} searches of the previous policy (starts drawn over the start region) "
             f"to its chain's data; the data set is the original demonstrations plus {keep}. K "
-            f"{'re-chosen by BIC each round' if config.choose_k else 'fixed to round 0s'}; EM warm-started from the "
+            f"{choice}; EM warm-started from the "
             "previous round's mixture. Policies: `policies/<chain>-r<k>.npz`; per-round summaries: `rounds.json`.")
     return [("Rounds", data), ("Stop rule", rule), ("Honest limits: value estimates and TD weights", limits)]

@@ -137,7 +137,10 @@ def test_the_study_applies_the_stop_rule(monkeypatch, tmp_path, original, chain)
     claims = [f.claim for f in results.findings]
     assert "Teachers, Grid: round 2 travels less than round 1" in claims
     assert not any(c.startswith("Teachers") and "round 3" in c for c in claims)
-    assert "Q-Greedy, Left: the rounds fix it (round 3 travels less than round 0)" in claims
+    fixes = {f.claim: f for f in results.findings if "fix it" in f.claim}
+    assert len(fixes) == 4 and all("(the kept round travels less than round 0)" in c for c in fixes)
+    assert "r1 " in fixes["Teachers, Left: the rounds fix it (the kept round travels less than round 0)"].detail
+    assert "r3 " in fixes["Q-Greedy, Right: the rounds fix it (the kept round travels less than round 0)"].detail
     assert set(results.grouped) == {"Center", "Left", "Right", "Grid"}
     assert len(results.grouped["Grid"]["Q-Greedy r3"]) == 2 and len(results.grouped["Left"]["Teachers r2"]) == 1
     results.save(tmp_path)

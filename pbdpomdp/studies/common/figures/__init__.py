@@ -22,6 +22,8 @@ What each draws (figure numbers of the chapter), by module:
   with the entropy marginalised out (Fig. 4.10).
 * :mod:`.demonstrations` — :func:`best_worst_demonstrations`, the demonstrations that gain the most
   and least value (Fig. 4.9), chosen by :func:`best_and_worst`.
+* :mod:`.rounds` — the improvement rounds' distance and success against the round, and the critic's
+  drift across rounds (imported from there by :mod:`pbdpomdp.studies.rounds`).
 
 What they share: :mod:`.canvas` (PNG path, figure size, atomic save), :mod:`.checks` (input checks),
 :mod:`.style` (colours fixed per policy: :data:`POLICY_COLOURS`, :func:`policy_styles`) and
