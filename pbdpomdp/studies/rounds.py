@@ -231,6 +231,7 @@ class RoundsResults(SearchResults):
         for chain, rounds in self.history.items():
             for r in rounds:
                 path = folder / f"{_slug(chain)}-r{r.index}.npz"
+                r.policy.metadata.update(study=STUDY, chain=chain, round=r.index, seed=self.config.seed)
                 r.policy.save(path)
                 written.append(path)
         summaries = {chain: [r.summary() for r in rounds] for chain, rounds in self.history.items()}

@@ -161,6 +161,7 @@ def test_the_study_saves_every_rounds_policy(tmp_path, chain):
     for r in chain:
         loaded = GMMPolicy.load(tmp_path / "policies" / f"teachers-r{r.index}.npz")
         np.testing.assert_array_equal(loaded.model.means_, r.policy.model.means_)
+        assert loaded.metadata["round"] == r.index and loaded.metadata["chain"] == "Teachers"
     summaries = json.loads((tmp_path / "rounds.json").read_text())["summaries"]["Teachers"]
     assert [s["round"] for s in summaries] == [0, 1, 2] and tmp_path / "report.md" in written
 
