@@ -22,7 +22,7 @@ from pbdpomdp.policy.control import ControllerConfig
 from pbdpomdp.studies import connection as C
 from pbdpomdp.studies.common.runner import Runner
 from pbdpomdp.studies.connection.settings import STUDY_CONTROLLER
-from pbdpomdp.world import Box, ContactFeature, World
+from pbdpomdp.world import HOLE_RADIUS, Box, ContactFeature, World
 
 SHORT = C.ConnectionSettings(time_limit=2.5, teacher_time_limit=2.0, settle_time=0.5)
 
@@ -32,6 +32,13 @@ class TowardSocketSide(BasePolicy):
 
     def _direction(self, b, current):
         return np.array([-0.2, 1.0, 0.0]) / math.hypot(0.2, 1.0)
+
+
+class IntoTheWall(BasePolicy):
+    """Press straight on (−x)."""
+
+    def _direction(self, b, current):
+        return np.array([-1.0, 0.0, 0.0])
 
 
 class FixedOmega:
@@ -84,6 +91,10 @@ def test_setup_is_right_of_the_socket_with_the_belief_spread_along_z():
     ({"edge_persistence": 0}, "edge_persistence"),
     ({"felt_friction": 1.5}, "felt_friction"),
     ({"teacher_beside_socket": 1}, "teacher_beside_socket"),
+    ({"orientation": "tilted"}, "orientation"),
+    ({"orientation": None}, "orientation"),
+    ({"max_tilt": 0.0}, "max_tilt"),
+    ({"max_tilt": 2.0}, "max_tilt"),
 ])
 def test_bad_settings_are_refused(options, match):
     with pytest.raises(ValueError, match=match):
@@ -143,6 +154,9 @@ def test_results_json_of_earlier_versions_reads_back():
     assert config.connection.controller == dataclasses.replace(STUDY_CONTROLLER, min_speed=0.004, modulation="edges",
                                                                lift_priority=False)
     assert dataclasses.replace(config, connection=C.ConnectionSettings()) == C.Config()
+    assert config.connection.orientation == "pi_theta2"  # the field was there
+    del flat["orientation"], flat["max_tilt"]  # before the orientation ablation: π_θ2 ran unbounded
+    assert C.Config.from_json({**data, "connection": flat}).connection.orientation == "unbounded"
     with pytest.raises(ValueError, match="both"):
         C.ConnectionSettings.from_json({**data["connection"], "min_speed": 0.004})
 
@@ -182,25 +196,34 @@ def test_distance_counts_from_the_first_socket_contact_until_the_end():
     assert result["distance"] is None and not result["edge"] and not result["connected"]
 
 
-def test_insertion_starts_on_the_face_near_the_believed_holes_in_contact():
+def test_pi_theta2_acts_only_where_the_pins_are_engaged_or_about_to_be():
     s = C.ConnectionSettings()
+    assert s.insertion_radius == HOLE_RADIUS and s.orientation == "pi_theta2" and s.max_tilt == pytest.approx(
+        math.radians(3.0))
     world = World.default("C")
-    face = world.socket_face_x
+    face = world.socket_face_x - world.socket_position[0]
     surface = int(ContactFeature.SURFACE)
-    assert C._inserting(s, world, np.array([face, 0.005, -0.004, -12.0]), surface)
-    assert not C._inserting(s, world, np.array([face, 0.005, -0.004, -12.0]), 0)  # not pressing
-    assert not C._inserting(s, world, np.array([face, 0.03, 0.0, -12.0]), surface)  # far from the holes
-    assert not C._inserting(s, world, np.array([0.0, 0.0, 0.0, -12.0]), surface)  # on the wall, not the face
+    assert C._inserting(s, world, np.array([face, 0.001, -0.001, -12.0]), surface)  # a central cell
+    assert C._inserting(s, world, np.array([face - 0.003, 0.0, 0.0, -12.0]), surface)  # in the holes' mouth
     assert C._inserting(s, world, np.array([face, 0.0, 0.0, -5.0]), surface | int(ContactFeature.EDGE_POS_Y))
+    assert not C._inserting(s, world, np.array([face, 0.001, -0.001, -12.0]), 0)  # not pressing
+    assert not C._inserting(s, world, np.array([face, 0.001, 0.003, -12.0]), surface)  # the next ring of cells
+    assert not C._inserting(s, world, np.array([face, 0.005, -0.004, -12.0]), surface)  # within the old 15 mm
+    assert C._inserting(dataclasses.replace(s, insertion_radius=0.015), world,
+                        np.array([face, 0.005, -0.004, -12.0]), surface)
+    assert not C._inserting(s, world, np.array([0.0, 0.0, 0.0, -12.0]), surface)  # on the wall, not the face
 
 
 # -- rollouts on the robot ------------------------------------------------------------------------------
 def test_robot_rollout_is_seeded_and_measures_from_the_socket_edge():
     settings = C.ConnectionSettings(time_limit=5.5, settle_time=0.5, path_stride=5)
-    params = {"socket": "A", "settings": settings, "policy": TowardSocketSide(), "wrench_policy": None}
+    turn = FixedOmega([0.0, 1.0, 0.0])  # would tilt the plug at 1 rad/s wherever it is sampled
+    params = {"socket": "A", "settings": settings, "policy": TowardSocketSide(), "wrench_policy": turn}
     out = C.robot_rollout(params, np.random.default_rng(3))
     json.dumps(out)
     assert not out["failed"] and not out["connected"]
+    assert turn.calls == 0 and out["insertion_steps"] == 0  # pressed on the wall and the side: not engaged
+    assert out["max_tilt"] < math.radians(1.0)
     assert out["edge"] and 0.5 < out["edge_time"] < 5.5
     path = np.array(out["path"])
     np.testing.assert_allclose(path[0], settings.start(World.default("A")), atol=1e-3)
@@ -209,6 +232,28 @@ def test_robot_rollout_is_seeded_and_measures_from_the_socket_edge():
     assert out["edge_position"][1] < -0.045  # met the socket's right side
     again = C.robot_rollout(params, np.random.default_rng(3))
     assert again["distance"] == out["distance"] and again["path"] == out["path"]
+
+
+@pytest.mark.parametrize("orientation", ["pi_theta2", "unbounded", "held"])
+def test_the_orientation_ablation_bounds_frees_or_holds_the_plugs_tilt(orientation, monkeypatch):
+    """π_θ2 asked to turn at every step (the engagement rule forced on): the plug's tilt stays near the
+    3° bound (the compliant plug lags and leans a little past its reference), runs away without the
+    bound, and π_θ2 is not asked at all when the orientation is held."""
+    from pbdpomdp.studies.connection import rollouts
+
+    monkeypatch.setattr(rollouts, "_inserting", lambda settings, world, belief, feature: True)
+    settings = C.ConnectionSettings(time_limit=2.5, settle_time=0.5, orientation=orientation)
+    turn = FixedOmega([0.0, 0.4, 0.4])
+    out = C.robot_rollout({"socket": "A", "policy": IntoTheWall(), "wrench_policy": turn, "settings": settings},
+                          np.random.default_rng(3))
+    assert not out["failed"]
+    tilt = math.degrees(out["max_tilt"])
+    if orientation == "pi_theta2":
+        assert out["insertion_steps"] == turn.calls == 250 and 2.5 < tilt < 4.0
+    elif orientation == "unbounded":
+        assert out["insertion_steps"] == turn.calls == 250 and tilt > 30.0
+    else:
+        assert out["insertion_steps"] == turn.calls == 0 and tilt < 0.5
 
 
 def test_teacher_trial_on_the_robots_sensor_records_contact_samples():
@@ -313,6 +358,7 @@ def test_tiny_study_end_to_end(tmp_path):
     assert list(results.grouped["A"]) == ["Human", "GMM", "Greedy"]
     rows = results.table()
     assert len(rows) == 6 and all(r["n"] == 1 for r in rows)
+    assert all((r["tilt_max"] is None) == (r["policy"] == "Human") for r in rows)  # measured on the robot
     assert progress[-1] == (4 + 2, 4 + 2) or progress[-1][0] == progress[-1][1]
     assert all(total == 6 for _, total in progress)
     files = results.save(tmp_path / "out")
@@ -323,6 +369,7 @@ def test_tiny_study_end_to_end(tmp_path):
     assert "samples" not in json.dumps(data["rollouts"])
     report = (tmp_path / "out" / "report.md").read_text()
     assert "Socket A: Greedy travels less than GMM" in report
+    assert "orientation 'pi_theta2'" in report and "tilt_max" in report
     with pytest.raises(ValueError, match="Q-EM"):
         C.run(C.Config(policies=("Q-EM",), teacher_trials=0), learned={"GMM": GreedyPolicy()})
     with pytest.raises(ValueError, match="connection Config"):
@@ -376,11 +423,6 @@ def test_tangent_floor_moves_at_nu_along_a_surface():
         _controller(tangent_floor=1.5)
     with pytest.raises(ValueError, match="over_limit"):
         _controller(over_limit="freeze")
-
-
-class IntoTheWall(BasePolicy):
-    def _direction(self, b, current):
-        return np.array([-1.0, 0.0, 0.0])
 
 
 def test_a_still_plug_ends_the_run_as_a_stalled_failure():

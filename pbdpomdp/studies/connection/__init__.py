@@ -49,6 +49,7 @@ and :func:`run`. What it builds on from the library's layers: the filter's world
 from __future__ import annotations
 
 import logging
+import math
 import time
 from typing import Any
 
@@ -176,6 +177,13 @@ def _setup_text(config: Config, wrench_policy: Any) -> str:
     rotation = (f"π_θ2 learned from {meta.get('n_samples', '?')} contact samples of the teachers' socket-A trials "
                 f"({meta.get('n_components', '?')} Gaussians)" if wrench_policy is not None
                 else "no wrench policy (too few teachers' contact samples): the orientation is held throughout")
+    if s.orientation == "held":
+        rotation += "; orientation 'held': R_r = I throughout, π_θ2 not used"
+    elif wrench_policy is not None:
+        bound = ("unbounded" if s.orientation == "unbounded"
+                 else f"its reference tilt within {math.degrees(s.max_tilt):g}°")
+        rotation += (f", acting while the plug presses within {s.insertion_radius * 1000:g} mm of the believed holes "
+                     f"(orientation {s.orientation!r}: {bound})")
     return (f"Start {np.round(s.start(world), 4).tolist()} m (wall frame, socket at the centre); prior box "
             f"{np.round(prior.lower, 4).tolist()} .. {np.round(prior.upper, 4).tolist()} m on a "
             f"{s.grid_resolution * 1000:g} mm grid; "

@@ -6,16 +6,17 @@ updates the belief with the measured velocity and h(φ) and turns the policy's d
 linear velocity (direction-favouring expectation Eq. 4.5.2-4.5.3, force modulation Eq. 4.5.4, speed
 law Eq. 4.5.5, hybrid 3 N along −x); the robot's 1 kHz impedance loop (Eq. 4.5.6) runs inside the
 environment. The angular command (:class:`~pbdpomdp.envs.kuka.orientation.OrientationHold`): during
-the search the reference orientation R_r = I is held, ω = −k_R · angleaxis(R̂_r); during the
-insertion — the plug pressing on a surface (h(φ) has the surface bit) while believed on the socket's
-face within ``insertion_radius`` of the holes — ω is sampled from the wrench policy
+the search the reference orientation R_r = I is held, ω = −k_R · angleaxis(R̂_r); where the pins are
+engaged or about to be (:func:`_inserting`) ω is sampled from the wrench policy
 
     ω ~ π_θ2(ω | φ)                                 (§4.5.1; GMR of a GMM over [ω, φ], §4.4),
 
-learned by :func:`~pbdpomdp.policy.learn.learn_wrench_policy` from the simulated teachers' trials
-on socket A recorded on the robot's sensor (``"handheld-socket"``: the teachers hold the same plug
-and F/T sensor, §4.6.5), who feel contact through
-:class:`~pbdpomdp.envs.kuka.features.FeltFeature`.
+the reference's tilt bounded by ``ConnectionSettings.max_tilt`` (``orientation``: "pi_theta2", the
+study's; "held": R_r = I throughout; "unbounded": π_θ2 without the bound), and restored toward I by
+the hold as soon as π_θ2 stops. π_θ2 is learned by
+:func:`~pbdpomdp.policy.learn.learn_wrench_policy` from the simulated teachers' trials on socket A
+recorded on the robot's sensor (``"handheld-socket"``: the teachers hold the same plug and F/T
+sensor, §4.6.5), who feel contact through :class:`~pbdpomdp.envs.kuka.features.FeltFeature`.
 """
 from __future__ import annotations
 
@@ -87,12 +88,33 @@ class _Track:
 
 
 def _inserting(settings: ConnectionSettings, world: World, socket_belief: np.ndarray, feature: int) -> bool:
-    """The plug presses on a surface believed on the socket's face near the holes."""
+    """π_θ2's engagement rule: the plug presses on a surface (h(φ) has the surface bit) while the most
+    likely position (``socket_belief``, socket frame) is at the hole face or in the holes' mouth
+    (x ≥ face − 5 mm) within ``settings.insertion_radius`` (y, z) of the holes' centre.
+
+    Why this rule, from what the robot knows. The thesis runs π_θ2 only "when the plug is within the
+    socket's hole" (§4.5, §4.5.1), to avoid jamming during the insertion (§4.4); the authors' robot
+    code switched to its insertion on the belief's mode within 5 mm (y, z) of the socket at low
+    entropy. With the study's default radius, the hole radius (2.5 mm), a believed plug centre within
+    it puts every believed tip within the hole radius of its hole's axis: pressed there the domed
+    pins rest on the rims and slide in (``pin_tip="round"``), or are in already — the pins engaged or
+    about to be, and the finest distance the 2 mm grid resolves (its four central cells). Elsewhere
+    the orientation only matters for the edges the plug climbs, and there it is held.
+    """
     if not int(feature) & ContactFeature.SURFACE:
         return False
     face = world.socket_face_x - world.socket_position[0]
     return bool(np.hypot(socket_belief[1], socket_belief[2]) <= settings.insertion_radius
                 and socket_belief[0] >= face - 0.005)
+
+
+def _orientation(settings: ConnectionSettings, wrench_policy, rng: np.random.Generator):
+    """The rollout's :class:`~pbdpomdp.envs.kuka.orientation.OrientationHold` for ``settings.orientation``."""
+    from pbdpomdp.envs.kuka.orientation import OrientationHold
+
+    policy = None if settings.orientation == "held" else wrench_policy
+    bound = None if settings.orientation == "unbounded" else settings.max_tilt
+    return OrientationHold(settings.rotation_gain, policy, rng, dt=_CONTROL_DT, max_tilt=bound)
 
 
 def robot_rollout(params: dict, rng: np.random.Generator) -> dict:
@@ -102,7 +124,7 @@ def robot_rollout(params: dict, rng: np.random.Generator) -> dict:
     connected, edge, times, failed (the simulation went unstable) and the strided true path.
     """
     from pbdpomdp.envs import registry as env_registry
-    from pbdpomdp.envs.kuka.orientation import OrientationHold
+    from pbdpomdp.envs.kuka.orientation import tilt_angle
     from pbdpomdp.policy.control import SearchAgent
 
     settings: ConnectionSettings = params["settings"]
@@ -113,22 +135,27 @@ def robot_rollout(params: dict, rng: np.random.Generator) -> dict:
     filt = settings.filter(world)
     agent = SearchAgent(filt, params["policy"], settings.search_controller(), world)
     agent.reset(settings.prior(world), agent_rng)
-    hold = OrientationHold(settings.rotation_gain, params.get("wrench_policy"), omega_rng, dt=_CONTROL_DT)
+    hold = _orientation(settings, params.get("wrench_policy"), omega_rng)
     step = env.reset()
     track = _Track(step.observation, settings.path_stride)
     press = np.array([-settings.controller.max_speed, 0.0, 0.0])
+    reference = env.physics.loop.reference_rotation_  # the robot's own reference R_r (a live view)
+    max_tilt = 0.0
     while not step.last():
         observation = step.observation
         linear = agent.act(observation)
         if observation["time"] < settings.settle_time:
             linear = press
         inserting = _inserting(settings, world, agent.socket_belief_, observation["feature"])
+        hold.sync(reference)
         step = env.step(np.concatenate([linear, hold.omega(inserting, observation["wrench"])]))
         track.update(step.observation)
+        max_tilt = max(max_tilt, tilt_angle(env.physics.plug_rotation()))
         if track.stall(step.observation, settings.settle_time, settings.stall_time, settings.stall_distance):
             break
     out = track.result(env, step.observation)
     out["insertion_steps"] = hold.insertion_steps
+    out["max_tilt"] = round(max_tilt, 6)  # rad: the plug's largest angle from the nominal R = I
     out["final_belief"] = [float(v) for v in agent.belief_.as_vector()] if track.steps else None
     out["recoveries"] = int(getattr(filt, "recoveries_", 0))
     return out

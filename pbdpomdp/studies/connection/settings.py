@@ -37,13 +37,15 @@ from pbdpomdp.pin_world import pin_world
 from pbdpomdp.policy.control import ControllerConfig
 from pbdpomdp.studies.common.results import SearchStudyConfig
 from pbdpomdp.studies.common.search import RolloutSettings
-from pbdpomdp.world import Box, World
+from pbdpomdp.world import HOLE_RADIUS, Box, World
 
 STUDY = "connection"
 SOCKETS = ("A", "B", "C")
 POLICIES = ("GMM", "Q-EM", "Greedy", "Spiral")
 HUMAN = "Human"
 _CONTROL_DT = 0.01  # s, the environments' control step
+#: The robot's angular commands of the orientation ablation (ConnectionSettings.orientation).
+ORIENTATIONS = ("pi_theta2", "held", "unbounded")
 
 #: The study's controller (the module docstring says why ``tangential``, ``comply`` and the tangent
 #: floor): β1, β2 = 0.5, 1 cm/s (the robot moved at about 1 cm/s) and K_p = 0.1 /s of Eq. 4.5.5, the
@@ -125,8 +127,20 @@ class ConnectionSettings:
         The §4.5 control law's gains and limits (:data:`STUDY_CONTROLLER`); its ``max_speed`` also
         presses the plug onto the wall while settling.
     insertion_radius : float
-        The insertion (ω from π_θ2) starts when the plug presses on a surface believed within this
-        distance (y, z) of the holes' centre, on the socket's face, m.
+        π_θ2 acts (:func:`~pbdpomdp.studies.connection.rollouts._inserting`) while the plug presses on a
+        surface believed within this distance (y, z) of the holes' centre, at the face or in the holes'
+        mouth, m: the hole radius (2.5 mm), within which the domed pins are captured by the rims — the
+        pins engaged or about to be, where the thesis runs π_θ2. (Earlier versions: 15 mm, the whole
+        region around the holes, where π_θ2 tilted the plug off the socket's face.)
+    orientation : {"pi_theta2", "held", "unbounded"}
+        The angular command of the robot's searches (the orientation ablation): "pi_theta2", the
+        study's — π_θ2 where the pins are engaged, its reference tilt within ``max_tilt``, the hold
+        restoring R_r = I elsewhere; "held" — R_r = I throughout (no π_θ2); "unbounded" — π_θ2
+        without the bound (with ``insertion_radius = 0.015`` the behaviour of earlier versions).
+    max_tilt : float
+        Bound on the reference orientation's tilt while π_θ2 turns, rad: 3° = 0.0524 rad, about what
+        the 0.5 mm clearance allows a pin over ~10 mm in its hole (atan(0.5 / 10));
+        :mod:`pbdpomdp.envs.kuka.orientation` says why.
     rotation_gain : float
         k_R of the orientation hold, 1/s.
     physics_timestep : float
@@ -190,7 +204,9 @@ class ConnectionSettings:
     filter_recover_threshold: float = 0.0
     policy_entropy_resolution: float = 0.01
     controller: ControllerConfig = STUDY_CONTROLLER
-    insertion_radius: float = 0.015
+    insertion_radius: float = HOLE_RADIUS
+    orientation: str = "pi_theta2"
+    max_tilt: float = math.radians(3.0)
     rotation_gain: float = 2.0
     physics_timestep: float = 0.002
     pin_tip: str = "round"
@@ -237,6 +253,10 @@ class ConnectionSettings:
             raise ValueError(f"felt_friction must be in [0, 1), got {self.felt_friction!r}")
         if not isinstance(self.teacher_beside_socket, bool):
             raise ValueError(f"teacher_beside_socket must be a bool, got {self.teacher_beside_socket!r}")
+        if self.orientation not in ORIENTATIONS:
+            raise ValueError(f"orientation must be one of {ORIENTATIONS}, got {self.orientation!r}")
+        if not (isinstance(self.max_tilt, (int, float)) and 0 < self.max_tilt < math.pi / 2):
+            raise ValueError(f"max_tilt must be in (0, π/2) rad, got {self.max_tilt!r}")
         if self.pin_tip not in ("flat", "round"):
             raise ValueError(f"pin_tip must be 'flat' or 'round', got {self.pin_tip!r}")
         if not (isinstance(self.policy_entropy_resolution, (int, float))
@@ -263,9 +283,12 @@ class ConnectionSettings:
 
         Also reads the layout of earlier versions, whose controller fields (``min_speed``, ``max_speed``,
         ``speed_gain``, ``force_limit``, ``over_limit``, ``modulation``, ``tangent_floor``,
-        ``lift_priority``) stood in the settings themselves: they set those of :data:`STUDY_CONTROLLER`.
+        ``lift_priority``) stood in the settings themselves: they set those of :data:`STUDY_CONTROLLER`;
+        and settings without ``orientation`` (before the orientation ablation) ran π_θ2 unbounded.
         """
         data = dict(data)
+        if data and "orientation" not in data:
+            data["orientation"] = "unbounded"
         flat = {name: data.pop(name) for name in _FLAT_CONTROLLER_FIELDS if name in data}
         controller = data.pop("controller", None)
         if controller is not None and flat:
