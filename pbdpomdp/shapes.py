@@ -20,24 +20,30 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Box", "Trapezoid", "Solid", "SECTORS", "as_row", "regular_polygon", "convex_minus_convex", "rasterise"]
+__all__ = ["Box", "Trapezoid", "Solid", "SECTORS", "as_row", "as_rows", "regular_polygon", "convex_minus_convex", "rasterise"]
 
 #: Sides of the polygon standing for a circle.
 SECTORS = 64
 _EPS = 1e-12
 
 
-def _as_points(points: np.ndarray, name: str) -> tuple[np.ndarray, bool]:
-    """Validate positions of shape (3,) or (N, 3); return (N, 3) float64 and whether it was a single one."""
-    array = np.asarray(points, dtype=float)
+def as_rows(values: np.ndarray, width: int, name: str) -> tuple[np.ndarray, bool]:
+    """Validate finite rows of shape (width,) or (N, width); return (N, width) float64 and whether it
+    was a single one (the error names ``name``)."""
+    array = np.asarray(values, dtype=float)
     single = array.ndim == 1
     if single:
         array = array[None, :]
-    if array.ndim != 2 or array.shape[1] != 3:
-        raise ValueError(f"{name} must have shape (3,) or (N, 3), got {np.shape(points)}")
+    if array.ndim != 2 or array.shape[1] != width:
+        raise ValueError(f"{name} must have shape ({width},) or (N, {width}), got {np.shape(values)}")
     if not np.all(np.isfinite(array)):
         raise ValueError(f"{name} contains NaN or inf")
     return array, single
+
+
+def _as_points(points: np.ndarray, name: str) -> tuple[np.ndarray, bool]:
+    """Positions (3,) or (N, 3) as (N, 3) float64 and whether it was a single one."""
+    return as_rows(points, 3, name)
 
 
 @dataclass(frozen=True)

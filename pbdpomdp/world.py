@@ -35,7 +35,7 @@ from typing import Literal
 import numpy as np
 
 from pbdpomdp import _world_kernels as _wk
-from pbdpomdp.shapes import Box, Solid, _as_points, as_row, rasterise
+from pbdpomdp.shapes import Box, Solid, _as_points, as_row, as_rows, rasterise
 from pbdpomdp.sockets import RESOLUTION, SOCKET_KINDS, SOCKET_VARIANTS, socket_model
 
 __all__ = [
@@ -300,25 +300,13 @@ class World:
         return cache[which]
 
 
-def _as_wrenches(wrench: np.ndarray) -> tuple[np.ndarray, bool]:
-    array = np.asarray(wrench, dtype=float)
-    single = array.ndim == 1
-    if single:
-        array = array[None, :]
-    if array.ndim != 2 or array.shape[1] != 6:
-        raise ValueError(f"wrench must have shape (6,) or (N, 6), got {np.shape(wrench)}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError("wrench contains NaN or inf")
-    return array, single
-
-
 def feature_probabilities(wrench: np.ndarray) -> np.ndarray:
     """Soft feature bits s (N, 5) or (5,) in [0, 1] from wrenches φ (N, 6) or (6,), N and N m.
 
     Bit order as :class:`ContactFeature`: surface (+F_x), edge +y (−F_y), edge −y (+F_y),
     edge +z (−F_z), edge −z (+F_z); each s = sigmoid(a (clip(f, ±6 N) − c)), zero without contact.
     """
-    array, single = _as_wrenches(wrench)
+    array, single = as_rows(wrench, 6, "wrench")
     force = np.clip(array[:, :3], -FORCE_CLIP, FORCE_CLIP)
     directed = np.stack([force[:, 0], -force[:, 1], force[:, 1], -force[:, 2], force[:, 2]], axis=1)
     soft = 1.0 / (1.0 + np.exp(-SIGMOID_SLOPE * (directed - SIGMOID_CENTRE)))
