@@ -118,7 +118,7 @@ _CHUNK = 3  # trials of one teacher per worker task
 def run_protocol(seed: int = 0, trials_per_socket: int = 15, *, teachers: Iterable[int] = tuple(range(1, 11)),
                  time_limit: float = PROTOCOL_TIME_LIMIT, n_jobs: int = 1, env_options: dict | None = None,
                  overrides: dict[int, dict] | None = None, blocks: Iterable[int] = (1, 2),
-                 trial_numbers: Iterable[int] | None = None,
+                 trial_numbers: Iterable[int] | None = None, sockets: Iterable[str] = ("A", "B"),
                  progress: Callable[[int], Any] | None = None) -> DemoSet:
     """The demonstration protocol of §4.3.1 with the simulated teachers.
 
@@ -144,6 +144,8 @@ def run_protocol(seed: int = 0, trials_per_socket: int = 15, *, teachers: Iterab
     trial_numbers : iterable of int, optional
         Which trials (numbers 1..2 × trials_per_socket in session order) to run; default all. A part
         of the protocol gives the same demonstrations as the whole one.
+    sockets : iterable of str
+        Which sockets' trials to run (default both; the search studies learn from socket A's only).
     progress : callable, optional
         Called with the number of trials just finished (e.g. a tqdm bar's ``update``).
 
@@ -162,11 +164,15 @@ def run_protocol(seed: int = 0, trials_per_socket: int = 15, *, teachers: Iterab
     blocks = tuple(int(b) for b in blocks)
     if not blocks or any(b not in (1, 2) for b in blocks):
         raise ValueError(f"blocks must be among (1, 2), got {blocks}")
+    sockets = tuple(str(k) for k in sockets)
+    if not sockets or any(k not in ("A", "B") for k in sockets):
+        raise ValueError(f"sockets must be among ('A', 'B'), got {sockets}")
     wanted = None if trial_numbers is None else {int(k) for k in trial_numbers}
     schedule = [s for s in protocol_schedule(trials_per_socket, teachers)
-                if s.block in blocks and (wanted is None or s.trial in wanted)]
+                if s.block in blocks and s.socket in sockets and (wanted is None or s.trial in wanted)]
     if not schedule:
-        raise ValueError(f"no trial of the protocol is selected (blocks {blocks}, trials {sorted(wanted or [])})")
+        raise ValueError(f"no trial of the protocol is selected (blocks {blocks}, sockets {sockets}, "
+                         f"trials {sorted(wanted or [])})")
     tasks: list[list[TrialSpec]] = []
     for spec in schedule:
         last = tasks[-1] if tasks else None
@@ -191,7 +197,7 @@ def run_protocol(seed: int = 0, trials_per_socket: int = 15, *, teachers: Iterab
     meta = {
         "protocol": "pbdpomdp.protocol.run_protocol", "seed": int(seed),
         "trials_per_socket": int(trials_per_socket), "teachers": sorted({s.teacher for s in schedule}),
-        "blocks": list(blocks),
+        "blocks": list(blocks), "sockets": sorted({s.socket for s in schedule}),
         "time_limit": float(time_limit), "groups": {k: list(v) for k, v in GROUPS.items()},
         "start_region": [list(c) for c in START_REGION], "source": SOURCE, "version": __version__,
         "env_options": dict(env_options or {}),

@@ -80,3 +80,7 @@ def test_a_part_of_the_protocol_is_the_same_as_the_whole_and_progress_is_reporte
         run_protocol(seed=2, trials_per_socket=1, teachers=[8], trial_numbers=[5])
     with pytest.raises(ValueError, match="blocks"):
         run_protocol(seed=2, trials_per_socket=1, teachers=[8], blocks=[3])
+    by_socket = run_protocol(seed=2, trials_per_socket=1, teachers=[8], time_limit=10.0, sockets=["B"])
+    assert len(by_socket) == 1 and by_socket[0] == whole.select(socket="B")[0] and by_socket.meta["sockets"] == ["B"]
+    with pytest.raises(ValueError, match="sockets"):
+        run_protocol(seed=2, trials_per_socket=1, teachers=[8], sockets=["C"])

@@ -39,7 +39,7 @@ import numpy as np
 from scipy import stats
 
 from pbdpomdp import __version__
-from pbdpomdp.protocol import PROTOCOL_TIME_LIMIT
+from pbdpomdp.protocol import PROTOCOL_TIME_LIMIT, protocol_schedule
 from pbdpomdp.io.dataset import Demonstration, DemoSet
 from pbdpomdp._atomic import make_dirs
 from pbdpomdp.studies.common.report import markdown_table, write_bytes_atomic, write_report
@@ -428,20 +428,36 @@ def run(config: Config = Config(), runner: Runner | None = None) -> Results:
     from pbdpomdp.envs.teachers import WORST
 
     shared = _shared_protocol(config)
+    done = [trial_statistics(d) for d in shared] if shared is not None else []
+    have = {(row["teacher"], row["trial"]) for row in done}
+    schedule = [s for s in protocol_schedule(config.trials_per_socket, config.teachers)
+                if (s.teacher, s.trial) not in have]
     if shared is not None:
-        log.info("teachers: the statistics of the protocol already run in this process")
-        return _results(config, [trial_statistics(d) for d in shared])
-    runner = runner or Runner()
-    n = 2 * config.trials_per_socket
-    chunks = [list(range(k, min(k + _CHUNK, n + 1))) for k in range(1, n + 1, _CHUNK)]
-    teachers = sorted(config.teachers, key=lambda t: t not in WORST)  # the slowest first
-    tasks = [Task(("teachers", f"t{t:02d}", f"trials{c[0]:02d}-{c[-1]:02d}"), _task,
-                  {"seed": config.seed, "trials_per_socket": config.trials_per_socket, "teacher": t, "trials": c,
-                   "time_limit": config.time_limit})
-             for t in teachers for c in chunks]
-    runner.open_store("teachers", config.to_json())
-    results = runner.run(tasks, config.seed)
-    return _results(config, [row for key in sorted(results) for row in results[key]["trials"]])
+        log.info("teachers: %d trials from the protocol already run in this process, %d to simulate",
+                 len(done), len(schedule))
+    if schedule:
+        runner = runner or Runner()
+        teachers = sorted({s.teacher for s in schedule}, key=lambda t: t not in WORST)  # the slowest first
+        tasks = [Task(("teachers", f"t{t:02d}", f"trials{c[0]:02d}-{c[-1]:02d}"), _task,
+                      {"seed": config.seed, "trials_per_socket": config.trials_per_socket, "teacher": t,
+                       "trials": c, "time_limit": config.time_limit})
+                 for t in teachers for c in _chunks([s.trial for s in schedule if s.teacher == t])]
+        runner.open_store("teachers", config.to_json())
+        results = runner.run(tasks, config.seed)
+        done += [row for key in sorted(results) for row in results[key]["trials"]]
+    # In the protocol's order (teacher, then trial) whichever part was simulated here.
+    return _results(config, sorted(done, key=lambda row: (row["teacher"], row["trial"])))
+
+
+def _chunks(trials: list[int]) -> list[list[int]]:
+    """``trials`` (ascending) cut into runs of consecutive numbers of at most _CHUNK (one task each)."""
+    chunks: list[list[int]] = []
+    for k in trials:
+        if chunks and k == chunks[-1][-1] + 1 and len(chunks[-1]) < _CHUNK:
+            chunks[-1].append(k)
+        else:
+            chunks.append([k])
+    return chunks
 
 
 def _results(config: Config, trials: list[dict]) -> Results:
@@ -451,9 +467,9 @@ def _results(config: Config, trials: list[dict]) -> Results:
 
 def _shared_protocol(config: Config) -> DemoSet | None:
     """The configured teachers' demonstrations of the protocol the search studies already ran in this
-    process (:func:`pbdpomdp.studies.common.search.cached_teacher_demonstrations`: same seed, trials and
-    time limit, every trial seeded by (teacher, trial), so they are the trials this study would
-    simulate), or None."""
+    process (:func:`pbdpomdp.studies.common.search.cached_teacher_demonstrations`: their socket-A
+    trials, same seed, trials and time limit, every trial seeded by (teacher, trial), so they are
+    trials this study would simulate), or None."""
     from pbdpomdp.studies.common.search import cached_teacher_demonstrations
 
     if config.time_limit != PROTOCOL_TIME_LIMIT:

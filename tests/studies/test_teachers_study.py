@@ -149,9 +149,10 @@ def test_tiny_run_saves_and_agrees_with_the_protocol(tmp_path):
 
 
 def test_after_the_search_studies_ran_the_protocol_the_study_reports_on_it(tmp_path):
-    """``study all``: the teachers study takes the protocol exp1 ran (same seed and trials; each trial
-    seeded by (teacher, trial), so these are the trials it would simulate, as the test above shows)
-    instead of simulating it again."""
+    """``study all``: the teachers study takes the socket-A trials exp1 simulated (same seed and trials;
+    each trial seeded by (teacher, trial), so these are the trials it would simulate, as the test above
+    shows) and simulates only the socket-B ones; the result is the whole protocol's."""
+    from pbdpomdp.protocol import run_protocol
     from pbdpomdp.studies.common.runner import Runner
     from pbdpomdp.studies.common.search import cached_teacher_demonstrations, teacher_demonstrations
 
@@ -159,9 +160,16 @@ def test_after_the_search_studies_ran_the_protocol_the_study_reports_on_it(tmp_p
     assert cached_teacher_demonstrations(5, 1) is None
     demos = teacher_demonstrations(5, 1)
     assert cached_teacher_demonstrations(5, 1) is demos
+    assert {d.meta["socket"] for d in demos} == {"A"} and len(demos) == 10  # one socket-A trial a teacher
+    whole = run_protocol(5, 1, teachers=[4, 9])
+    for part, full in zip(demos.select(teacher=[4, 9]), whole.select(socket="A"), strict=True):
+        assert part.meta["trial"] == full.meta["trial"]  # the same trials, simulated alike (beliefs added)
+        assert np.array_equal(part.true_position, full.true_position) and np.array_equal(part.feature, full.feature)
     store = tmp_path / "rollouts"
     shared = S.run(config, runner=Runner(store=store))
-    assert shared.trials == S.from_demos(demos.select(teacher=[4, 9]), config).trials and len(shared.trials) == 4
-    assert not store.exists() or not list(store.glob("teachers*"))  # nothing simulated
-    other = S.run(S.Config(trials_per_socket=1, teachers=(4,), seed=5, time_limit=1.0), runner=Runner(store=store))
+    assert shared.trials == S.from_demos(whole, config).trials and len(shared.trials) == 4
+    simulated = [json.loads(f.read_text()) for f in store.glob("teachers__*.json")]
+    assert sorted(r["trials"][0]["socket"] for r in (s["result"] for s in simulated)) == ["B", "B"]  # socket B only
+    other = S.run(S.Config(trials_per_socket=1, teachers=(4,), seed=5, time_limit=1.0),
+                  runner=Runner(store=tmp_path / "other"))
     assert len(other.trials) == 2 and all(r["duration"] <= 1.0 + 1e-9 for r in other.trials)  # simulated

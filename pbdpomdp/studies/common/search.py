@@ -328,9 +328,10 @@ def local_jobs(runner: Runner | None) -> int:
 
 def teacher_demonstrations(seed: int, trials_per_socket: int, n_jobs: int = 1,
                            belief: tuple[str, str, str] | None = None):
-    """The simulated teachers' protocol (§4.3.1), the socket-A demonstrations with beliefs replayed by
-    the studies' point-mass filter under the ``belief`` model (:func:`belief_model`; the socket-B ones
-    without beliefs: no study uses them).
+    """The simulated teachers' socket-A trials of the protocol (§4.3.1), with beliefs replayed by the
+    studies' point-mass filter under the ``belief`` model (:func:`belief_model`). The socket-B trials
+    are not simulated: no search study learns from them, and the teachers study simulates them itself
+    (each trial is seeded by (teacher, trial), so a part of the protocol is the whole one's part).
 
     Cached per process whatever ``n_jobs`` (the protocol's result does not depend on it), so the
     studies of ``study all`` share one protocol run.
@@ -340,9 +341,9 @@ def teacher_demonstrations(seed: int, trials_per_socket: int, n_jobs: int = 1,
 
 
 def cached_teacher_demonstrations(seed: int, trials_per_socket: int):
-    """The protocol's demonstrations (socket A's with beliefs) if :func:`teacher_demonstrations` already ran them
-    in this process, else None: the teachers study then reports on them instead of running the
-    protocol a second time (``study all``)."""
+    """The protocol's socket-A demonstrations (with beliefs) if :func:`teacher_demonstrations` already ran
+    them in this process, else None: the teachers study then reports on them instead of simulating
+    them a second time (``study all``)."""
     return _DEMONSTRATIONS.peek((int(seed), int(trials_per_socket), belief_model()))
 
 
@@ -350,14 +351,10 @@ def _teacher_demonstrations(seed: int, trials_per_socket: int, belief: tuple[str
     from pbdpomdp.protocol import run_protocol
     from pbdpomdp.io.dataset import DemoSet
 
-    demos = run_protocol(seed, trials_per_socket, n_jobs=n_jobs)
-    # Only the socket-A demonstrations are learned from (and measured) by the studies: replaying the
-    # socket-B half as well doubled the replay, the costliest part of the protocol (the teachers move
-    # a cell every few samples). Each demonstration's replay is seeded from its own seed (the sticky
-    # mode's draws), whatever the workers.
+    demos = run_protocol(seed, trials_per_socket, n_jobs=n_jobs, sockets=("A",))
+    # Each demonstration's replay is seeded from its own seed (the sticky mode's draws), whatever the workers.
     pmf = search_filter(World.default("A"), search_grid(), belief)
-    replayed = iter(demos.select(socket="A").with_beliefs(pmf, n_jobs=n_jobs))
-    return DemoSet([next(replayed) if d.meta.get("socket") == "A" else d for d in demos], demos.meta)
+    return DemoSet(list(demos.with_beliefs(pmf, n_jobs=n_jobs)), demos.meta)
 
 
 def learned_policies(seed: int, trials_per_socket: int, teachers: tuple[int, ...] | None = None,
