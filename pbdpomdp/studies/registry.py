@@ -79,8 +79,8 @@ class Study:
         return config
 
 
-#: The studies in the order ``study all`` runs them: exp1 runs the teachers' protocol, which the
-#: teachers study then reports on instead of simulating it again (and the later studies reuse it).
+#: The studies in the order ``study all`` runs them: exp1 runs the teachers' socket-A trials, which
+#: the teachers study then reports on, simulating only the socket-B ones (and the later studies reuse them).
 STUDIES: tuple[Study, ...] = (
     Study("exp1", "pbdpomdp.studies.exp1"),
     Study("teachers", "pbdpomdp.studies.teachers"),
